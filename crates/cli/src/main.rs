@@ -1,0 +1,61 @@
+//! `tpmddn`: the TP-MDDN benchmark and AWMSystem in one binary.
+//!
+//! Every setting can be given as a flag or as a `TPMDDN_*` environment variable (flags win).
+
+mod data_cmd;
+mod scene_cmd;
+mod serve_cmd;
+
+use clap::{Parser, Subcommand};
+use tracing_subscriber::EnvFilter;
+
+/// TP-MDDN: task-preferenced multi-demand-driven navigation benchmark and the AWMSystem agent.
+#[derive(Debug, Parser)]
+#[command(name = "tpmddn", version, about)]
+struct Cli {
+    /// Log filter (tracing's env-filter syntax), e.g. `info` or `tpmddn=debug`.
+    #[arg(long, global = true, env = "TPMDDN_LOG", default_value = "warn")]
+    log: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Houses: generate, check and render them.
+    #[command(subcommand)]
+    Scene(scene_cmd::SceneCommand),
+    /// Derived data: import ProcTHOR's asset database.
+    #[command(subcommand)]
+    Data(data_cmd::DataCommand),
+    /// Run a service as a gRPC server.
+    #[command(subcommand)]
+    Serve(serve_cmd::ServeCommand),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let filter = EnvFilter::try_new(&cli.log).unwrap_or_else(|_| EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    let result = match cli.command {
+        Command::Scene(c) => scene_cmd::run(c),
+        Command::Data(c) => data_cmd::run(c),
+        Command::Serve(c) => serve_cmd::run(c),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Prints `value` as pretty JSON on stdout.
+pub(crate) fn print_json(value: &serde_json::Value) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(value)?);
+    Ok(())
+}

@@ -1,0 +1,161 @@
+//! The error kinds every port returns, and the one table that maps them to gRPC and HTTP.
+
+use std::fmt;
+
+/// What kind of failure an operation met; decides the gRPC code and the HTTP status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ErrorKind {
+    /// The request itself is wrong (bad action, bad pose, malformed house).
+    InvalidArgument,
+    /// A named thing (session, episode, run, asset) does not exist.
+    NotFound,
+    /// The thing to create exists already.
+    AlreadyExists,
+    /// The request is valid but the system is not in a state to serve it.
+    FailedPrecondition,
+    /// A quota or size limit was hit.
+    ResourceExhausted,
+    /// A dependency (a service, a model, a database) cannot be reached; retrying may help.
+    Unavailable,
+    /// A deadline passed before the answer came.
+    DeadlineExceeded,
+    /// The operation was cancelled by its caller.
+    Cancelled,
+    /// A bug or an unexpected failure on the server's side.
+    Internal,
+}
+
+/// One row of the error table: the gRPC status code (as its number, see `tonic::Code`) and the
+/// HTTP status for an [`ErrorKind`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ErrorMapping {
+    /// The gRPC status code number (`google.rpc.Code`).
+    pub grpc_code: i32,
+    /// The HTTP status code.
+    pub http_status: u16,
+}
+
+impl ErrorKind {
+    /// The single error table shared by the gRPC and HTTP adapters.
+    pub const fn mapping(self) -> ErrorMapping {
+        let (grpc_code, http_status) = match self {
+            ErrorKind::Cancelled => (1, 499),
+            ErrorKind::InvalidArgument => (3, 400),
+            ErrorKind::DeadlineExceeded => (4, 504),
+            ErrorKind::NotFound => (5, 404),
+            ErrorKind::AlreadyExists => (6, 409),
+            ErrorKind::ResourceExhausted => (8, 429),
+            ErrorKind::FailedPrecondition => (9, 412),
+            ErrorKind::Internal => (13, 500),
+            ErrorKind::Unavailable => (14, 503),
+        };
+        ErrorMapping {
+            grpc_code,
+            http_status,
+        }
+    }
+
+    /// The kind for a gRPC status code number; unknown codes are [`ErrorKind::Internal`].
+    pub const fn from_grpc_code(code: i32) -> ErrorKind {
+        match code {
+            1 => ErrorKind::Cancelled,
+            3 | 11 => ErrorKind::InvalidArgument,
+            4 => ErrorKind::DeadlineExceeded,
+            5 => ErrorKind::NotFound,
+            6 => ErrorKind::AlreadyExists,
+            8 => ErrorKind::ResourceExhausted,
+            9 | 10 => ErrorKind::FailedPrecondition,
+            14 => ErrorKind::Unavailable,
+            _ => ErrorKind::Internal,
+        }
+    }
+
+    /// Whether this is the caller's fault (not logged by servers) rather than the server's.
+    pub const fn is_client_error(self) -> bool {
+        matches!(
+            self,
+            ErrorKind::InvalidArgument
+                | ErrorKind::NotFound
+                | ErrorKind::AlreadyExists
+                | ErrorKind::FailedPrecondition
+                | ErrorKind::Cancelled
+        )
+    }
+}
+
+/// An error from a port: its kind and a message for a person.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct CoreError {
+    /// What kind of failure this is.
+    pub kind: ErrorKind,
+    /// What went wrong, naming the offending input.
+    pub message: String,
+}
+
+impl CoreError {
+    /// An error of `kind` with `message`.
+    pub fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
+        CoreError {
+            kind,
+            message: message.into(),
+        }
+    }
+    /// A bad request.
+    pub fn invalid_argument(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::InvalidArgument, message)
+    }
+    /// A missing session, episode, asset...
+    pub fn not_found(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::NotFound, message)
+    }
+    /// An unreachable dependency.
+    pub fn unavailable(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Unavailable, message)
+    }
+    /// A server-side failure.
+    pub fn internal(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Internal, message)
+    }
+}
+
+impl fmt::Display for ErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self, f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ALL: [ErrorKind; 9] = [
+        ErrorKind::InvalidArgument,
+        ErrorKind::NotFound,
+        ErrorKind::AlreadyExists,
+        ErrorKind::FailedPrecondition,
+        ErrorKind::ResourceExhausted,
+        ErrorKind::Unavailable,
+        ErrorKind::DeadlineExceeded,
+        ErrorKind::Cancelled,
+        ErrorKind::Internal,
+    ];
+
+    #[test]
+    fn grpc_codes_round_trip_through_the_table() {
+        for kind in ALL {
+            assert_eq!(ErrorKind::from_grpc_code(kind.mapping().grpc_code), kind);
+        }
+    }
+
+    #[test]
+    fn table_matches_the_usual_codes() {
+        assert_eq!(ErrorKind::InvalidArgument.mapping().grpc_code, 3);
+        assert_eq!(ErrorKind::InvalidArgument.mapping().http_status, 400);
+        assert_eq!(ErrorKind::NotFound.mapping().grpc_code, 5);
+        assert_eq!(ErrorKind::NotFound.mapping().http_status, 404);
+        assert_eq!(ErrorKind::Unavailable.mapping().http_status, 503);
+        assert!(!ErrorKind::Internal.is_client_error());
+        assert!(ErrorKind::NotFound.is_client_error());
+    }
+}

@@ -1,0 +1,42 @@
+//! The ports (traits) that services implement and the orchestrator talks to.
+
+use async_trait::async_trait;
+
+use crate::scene::{SceneInfo, SessionInfo, SessionSpec, StepOutcome};
+use crate::{Action, AgentPose, CoreError, Frame};
+
+/// A simulator of homes: many concurrent sessions, each one house and one agent, by id.
+///
+/// `scene_info` and `geodesic_distance` expose ground truth: they are for the evaluator, the
+/// oracle and tests, never for an agent under evaluation.
+#[async_trait]
+pub trait Simulator: Send + Sync {
+    /// Opens a session; `INVALID_ARGUMENT` for a malformed house, an unknown asset or a bad
+    /// pose or setting.
+    async fn create_session(&self, spec: SessionSpec) -> Result<SessionInfo, CoreError>;
+    /// Puts the agent back at `start_pose` (or the session's start) and zeroes the step count.
+    async fn reset(
+        &self,
+        session_id: &str,
+        start_pose: Option<AgentPose>,
+    ) -> Result<SessionInfo, CoreError>;
+    /// Executes one action and returns its feedback.
+    async fn step(&self, session_id: &str, action: Action) -> Result<StepOutcome, CoreError>;
+    /// The current camera frame.
+    async fn observe(&self, session_id: &str) -> Result<Frame, CoreError>;
+    /// Frames at evenly spaced yaws starting at the current one (12 × 30° by default), taken
+    /// without moving the agent or counting steps.
+    async fn panorama(&self, session_id: &str) -> Result<Vec<Frame>, CoreError>;
+    /// Ground truth of the session's house.
+    async fn scene_info(&self, session_id: &str) -> Result<SceneInfo, CoreError>;
+    /// Geodesic distance in metres on the navigable grid between two floor points (x, z);
+    /// `None` when no path joins them.
+    async fn geodesic_distance(
+        &self,
+        session_id: &str,
+        from_xz: [f64; 2],
+        to_xz: [f64; 2],
+    ) -> Result<Option<f64>, CoreError>;
+    /// Closes the session and frees it.
+    async fn close_session(&self, session_id: &str) -> Result<(), CoreError>;
+}
