@@ -256,7 +256,7 @@ fn render(args: RenderArgs, catalogue: &Catalogue) -> anyhow::Result<()> {
     };
     let mut buffers = FrameBuffers::new(agent.width, agent.height);
     let frame = prepared.frame(&pose, &agent, &mut buffers);
-    let (rgb, depth, seg) = frame_pngs(&frame)?;
+    let pngs = frame_pngs(&frame)?;
     let map = top_down_map(
         &prepared.scene,
         Some(&prepared.grid),
@@ -267,9 +267,9 @@ fn render(args: RenderArgs, catalogue: &Catalogue) -> anyhow::Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let mut written = Vec::new();
     for (name, bytes) in [
-        ("rgb.png", rgb),
-        ("depth.png", depth),
-        ("segmentation.png", seg),
+        ("rgb.png", pngs.rgb),
+        ("depth.png", pngs.depth),
+        ("segmentation.png", pngs.segmentation),
         ("topdown.png", map),
     ] {
         let path = args.out.join(name);

@@ -92,10 +92,11 @@ impl AgentConfig {
         if !(self.move_step_m > 0.0 && self.move_step_m <= 2.0) {
             return bad("move_step_m must be in (0, 2]");
         }
-        if !(self.rotate_step_deg > 0.0 && self.rotate_step_deg <= 180.0)
-            || !(self.look_step_deg > 0.0 && self.look_step_deg <= 90.0)
-        {
-            return bad("rotate_step_deg must be in (0, 180] and look_step_deg in (0, 90]");
+        if !(self.rotate_step_deg > 0.0 && self.rotate_step_deg <= 180.0) {
+            return bad("rotate_step_deg must be in (0, 180]");
+        }
+        if !(self.look_step_deg > 0.0 && self.look_step_deg <= 90.0) {
+            return bad("look_step_deg must be in (0, 90]");
         }
         if !(self.min_horizon_deg >= -89.0
             && self.max_horizon_deg <= 89.0

@@ -92,6 +92,15 @@ impl Rect {
     }
 }
 
+/// A uniform draw from [lo, hi); `lo` when the interval is empty or inverted.
+fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    if hi - lo > 1e-9 {
+        rng.random_range(lo..hi)
+    } else {
+        lo
+    }
+}
+
 fn r2(v: f64) -> f64 {
     let r = (v * 100.0).round() / 100.0;
     if r == 0.0 { 0.0 } else { r }
@@ -420,9 +429,14 @@ fn footprint(center: [f64; 2], size: [f64; 3], rotation_deg: f64) -> Rect {
     }
 }
 
+/// Types ProcTHOR's annotations leave off the floor that still stand on it in real homes.
+const FLOOR_EXTRAS: [&str; 2] = ["Footstool", "Dumbbell"];
+
 fn is_floor_type(catalogue: &Catalogue, t: &str) -> bool {
     catalogue.placement(t).is_some_and(|p| {
-        !p.structure && !p.on_wall && (p.on_floor || (p.in_corner && !p.pickupable))
+        !p.structure
+            && !p.on_wall
+            && (p.on_floor || (p.in_corner && !p.pickupable) || FLOOR_EXTRAS.contains(&t))
     })
 }
 
@@ -486,11 +500,8 @@ fn place_floor_object(
             let side = rng.random_range(0..4u32);
             let rot = f64::from(side) * 90.0;
             // side 0: wall z0, faces +z; 1: wall x0, faces +x; 2: wall z1, faces -z; 3: wall x1.
-            let (along_len, depth) = if side % 2 == 0 {
-                (asset.size[0], asset.size[2])
-            } else {
-                (asset.size[0], asset.size[2])
-            };
+            // The object's width runs along the wall and its depth away from it.
+            let (along_len, depth) = (asset.size[0], asset.size[2]);
             let (lo, hi) = if side % 2 == 0 {
                 (r.x0, r.x1)
             } else {
@@ -527,8 +538,8 @@ fn place_floor_object(
             }
             (
                 [
-                    rng.random_range((r.x0 + margin_x)..(r.x1 - margin_x)),
-                    rng.random_range((r.z0 + margin_z)..(r.z1 - margin_z)),
+                    uniform(rng, r.x0 + margin_x, r.x1 - margin_x),
+                    uniform(rng, r.z0 + margin_z, r.z1 - margin_z),
                 ],
                 rot,
             )
@@ -543,29 +554,68 @@ fn place_floor_object(
     None
 }
 
+/// A receptacle about to receive small objects on its top.
+struct Receptacle<'a> {
+    object_type: &'a str,
+    footprint: Rect,
+    /// Height of its top surface, metres.
+    top: f64,
+    rotation_deg: f64,
+    room_index: usize,
+}
+
 fn place_children(
     catalogue: &Catalogue,
-    parent_type: &str,
-    parent_fp: &Rect,
-    parent_top: f64,
-    parent_rot: f64,
+    parent: &Receptacle<'_>,
     split: Option<AssetSplit>,
-    room_index: usize,
     ids: &mut ObjectIds,
     rng: &mut ChaCha8Rng,
 ) -> Vec<HouseObject> {
+    let (parent_type, parent_fp, parent_top, parent_rot, room_index) = (
+        parent.object_type,
+        &parent.footprint,
+        parent.top,
+        parent.rotation_deg,
+        parent.room_index,
+    );
+    let mut children = Vec::new();
+    let mut used: Vec<Rect> = Vec::new();
+    // A TV stand carries a television (ProcTHOR's TV-stand group), the largest that fits.
+    if parent_type == "TVStand" {
+        let tvs = catalogue.assets_of_type("Television", split);
+        let fits = |a: &&Asset| {
+            let fp = footprint([0.0, 0.0], a.size, parent_rot);
+            fp.w() <= parent_fp.w() - 0.02 && fp.d() <= parent_fp.d() - 0.02
+        };
+        let fitting: Vec<&Asset> = tvs.into_iter().filter(fits).collect();
+        if let Some(tv) = fitting.choose(rng) {
+            let c = [
+                r4((parent_fp.x0 + parent_fp.x1) / 2.0),
+                r4((parent_fp.z0 + parent_fp.z1) / 2.0),
+            ];
+            used.push(footprint(c, tv.size, parent_rot));
+            let k = ids.take(room_index);
+            children.push(HouseObject {
+                id: format!("Television|surface|{}|{}", room_index + 2, k),
+                asset_id: tv.id.clone(),
+                position: Vec3::new(c[0], r4(parent_top + tv.size[1] / 2.0), c[1]),
+                rotation: Vec3::new(0.0, parent_rot, 0.0),
+                kinematic: false,
+                children: Vec::new(),
+                layer: Some("Procedural0".into()),
+            });
+        }
+    }
     let stats = catalogue.receptacle_children(parent_type);
     if stats.is_empty() {
-        return Vec::new();
+        return children;
     }
     let capacity = ((parent_fp.area() / 0.12).floor() as u32).min(5);
     if capacity == 0 {
-        return Vec::new();
+        return children;
     }
     let count = rng.random_range(0..=capacity);
     let total_p: f64 = stats.iter().map(|c| c.p).sum();
-    let mut children = Vec::new();
-    let mut used: Vec<Rect> = Vec::new();
     for _ in 0..count {
         let mut pick = rng.random_range(0.0..total_p.max(1e-9));
         let Some(kind) = stats.iter().find(|c| {
@@ -591,8 +641,16 @@ fn place_children(
         }
         for _ in 0..8 {
             let c = [
-                r4(rng.random_range((inner.x0 + fp0.w() / 2.0)..(inner.x1 - fp0.w() / 2.0))),
-                r4(rng.random_range((inner.z0 + fp0.d() / 2.0)..(inner.z1 - fp0.d() / 2.0))),
+                r4(uniform(
+                    rng,
+                    inner.x0 + fp0.w() / 2.0,
+                    inner.x1 - fp0.w() / 2.0,
+                )),
+                r4(uniform(
+                    rng,
+                    inner.z0 + fp0.d() / 2.0,
+                    inner.z1 - fp0.d() / 2.0,
+                )),
             ];
             let fp = footprint(c, asset.size, rot);
             if used.iter().any(|u| u.overlaps(&fp, 0.02)) {
@@ -868,7 +926,7 @@ pub fn generate_house(
             continue;
         }
         taken.push((line(p), s0, s1));
-        let y0 = r4(rng.random_range(0.8..(wall_height - 0.15 - height).max(0.81)));
+        let y0 = r4(uniform(&mut rng, 0.8, wall_height - 0.15 - height));
         windows.push(WallHoleObject {
             id: format!("window|{}|{}", p.room + 2, windows.len()),
             asset_id: asset_id.to_string(),
@@ -917,7 +975,7 @@ pub fn generate_house(
                 }
             }
         }
-        let mut budget = plan.rect.area() * 0.4;
+        let mut budget = plan.rect.area() * 0.3;
         let mut chosen: Vec<(&str, &Asset)> = Vec::new();
         for (t, _) in &wanted {
             if let Some(a) = pick_asset(catalogue, t, split, &plan.rect, &mut rng) {
@@ -950,8 +1008,19 @@ pub fn generate_house(
             plan.placed.push(Placed { rect: fp });
             let k = ids.take(ri);
             let top = asset.size[1];
-            let children =
-                place_children(catalogue, t, &fp, top, rot, split, ri, &mut ids, &mut rng);
+            let children = place_children(
+                catalogue,
+                &Receptacle {
+                    object_type: t,
+                    footprint: fp,
+                    top,
+                    rotation_deg: rot,
+                    room_index: ri,
+                },
+                split,
+                &mut ids,
+                &mut rng,
+            );
             objects.push(HouseObject {
                 id: format!("{t}|{}|{k}", ri + 2),
                 asset_id: asset.id.clone(),
@@ -962,11 +1031,26 @@ pub fn generate_house(
                 layer: Some("Procedural0".into()),
             });
         }
-        // A painting or two on walls away from doors and windows.
-        if rt != RoomType::Bathroom {
-            let paintings = catalogue.assets_of_type("Painting", split);
-            for _ in 0..rng.random_range(0..=2u32) {
-                let Some(asset) = paintings.choose(&mut rng) else {
+        // Wall fixtures away from doors and windows: paintings, a light switch, and the
+        // bathroom's holders with their towels and paper.
+        let fixtures: &[(&str, u32, f64, Option<&str>)] = match rt {
+            RoomType::Bathroom => &[
+                ("LightSwitch", 1, 1.25, None),
+                ("ToiletPaperHanger", 1, 0.75, Some("ToiletPaper")),
+                ("TowelHolder", 1, 1.2, Some("Towel")),
+                ("HandTowelHolder", 1, 1.3, Some("HandTowel")),
+            ],
+            _ => &[("LightSwitch", 1, 1.25, None), ("Painting", 2, 1.6, None)],
+        };
+        for &(fixture, most, height, child_type) in fixtures {
+            let assets = catalogue.assets_of_type(fixture, split);
+            let count = if fixture == "Painting" {
+                rng.random_range(0..=most)
+            } else {
+                most
+            };
+            for _ in 0..count {
+                let Some(asset) = assets.choose(&mut rng) else {
                     break;
                 };
                 let own: Vec<&Piece> = pieces
@@ -976,23 +1060,20 @@ pub fn generate_house(
                 let Some(&piece) = own.choose(&mut rng) else {
                     break;
                 };
-                let s = rng.random_range(
-                    (asset.size[0] / 2.0 + 0.3)..(piece.len() - asset.size[0] / 2.0 - 0.3),
-                );
                 let half = asset.size[0] / 2.0;
+                let s = uniform(&mut rng, half + 0.3, piece.len() - half - 0.3);
                 if taken.iter().any(|(q, a, b)| {
                     *q == line(piece) && s - half < *b + 0.1 && *a < s + half + 0.1
                 }) {
                     continue;
                 }
-                taken.push((line(piece), s - half, s + half));
                 let at = piece.at(s);
                 let off = asset.size[2] / 2.0 + 0.01;
                 let center = [
                     r4(at[0] + piece.inward[0] * off),
                     r4(at[1] + piece.inward[1] * off),
                 ];
-                // Paintings stand out from the wall a little: they must not narrow a passage.
+                // Fixtures stand out from the wall a little: they must not narrow a passage.
                 let fp = footprint(
                     center,
                     asset.size,
@@ -1001,6 +1082,7 @@ pub fn generate_house(
                 if !plan.stays_connected(&fp) {
                     continue;
                 }
+                taken.push((line(piece), s - half, s + half));
                 plan.placed.push(Placed { rect: fp });
                 // Face into the room: local +z along `inward`.
                 let rot = match (piece.inward[0] as i64, piece.inward[1] as i64) {
@@ -1009,14 +1091,34 @@ pub fn generate_house(
                     (0, -1) => 180.0,
                     _ => 270.0,
                 };
+                let y = r4(height.max(asset.size[1] / 2.0 + 0.05));
+                let mut children = Vec::new();
+                if let Some(ct) = child_type
+                    && let Some(ca) = catalogue.assets_of_type(ct, split).choose(&mut rng)
+                {
+                    let k = ids.take(ri);
+                    children.push(HouseObject {
+                        id: format!("{ct}|surface|{}|{k}", ri + 2),
+                        asset_id: ca.id.clone(),
+                        position: Vec3::new(
+                            center[0],
+                            r4(y - asset.size[1] / 2.0 + ca.size[1] / 2.0),
+                            center[1],
+                        ),
+                        rotation: Vec3::new(0.0, rot, 0.0),
+                        kinematic: false,
+                        children: Vec::new(),
+                        layer: Some("Procedural0".into()),
+                    });
+                }
                 let k = ids.take(ri);
                 objects.push(HouseObject {
-                    id: format!("Painting|{}|{k}", ri + 2),
+                    id: format!("{fixture}|{}|{k}", ri + 2),
                     asset_id: asset.id.clone(),
-                    position: Vec3::new(center[0], r4(rng.random_range(1.45..1.75)), center[1]),
+                    position: Vec3::new(center[0], y, center[1]),
                     rotation: Vec3::new(0.0, rot, 0.0),
                     kinematic: true,
-                    children: Vec::new(),
+                    children,
                     layer: Some("Procedural0".into()),
                 });
             }

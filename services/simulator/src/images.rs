@@ -62,9 +62,9 @@ impl Canvas {
     pub fn blend(&mut self, x: i64, y: i64, color: [u8; 3], alpha: f64) {
         if x >= 0 && y >= 0 && x < i64::from(self.width) && y < i64::from(self.height) {
             let i = ((y as usize) * self.width as usize + x as usize) * 3;
-            for k in 0..3 {
-                let v = f64::from(self.rgb[i + k]) * (1.0 - alpha) + f64::from(color[k]) * alpha;
-                self.rgb[i + k] = v.round().clamp(0.0, 255.0) as u8;
+            for (dst, src) in self.rgb[i..i + 3].iter_mut().zip(color) {
+                let v = f64::from(*dst) * (1.0 - alpha) + f64::from(src) * alpha;
+                *dst = v.round().clamp(0.0, 255.0) as u8;
             }
         }
     }
@@ -227,21 +227,25 @@ pub fn segmentation_to_rgb(instance: &[u32]) -> Vec<u8> {
     out
 }
 
-/// The PNGs of one frame: (rgb, depth, segmentation).
-pub fn frame_pngs(frame: &Frame) -> Result<(Vec<u8>, Vec<u8>, Vec<u8>), ImageError> {
-    Ok((
-        encode_rgb_png(frame.width, frame.height, &frame.rgb)?,
-        encode_rgb_png(
-            frame.width,
-            frame.height,
-            &depth_to_rgb(&frame.depth_m, 8.0),
-        )?,
-        encode_rgb_png(
-            frame.width,
-            frame.height,
-            &segmentation_to_rgb(&frame.instance),
-        )?,
-    ))
+/// The three pictures of one frame, PNG-encoded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FramePngs {
+    /// The RGB image.
+    pub rgb: Vec<u8>,
+    /// Depth in false colour (near bright, 8 m and beyond dark, no return black).
+    pub depth: Vec<u8>,
+    /// Instance segmentation, a stable colour per id.
+    pub segmentation: Vec<u8>,
+}
+
+/// The PNGs of one frame.
+pub fn frame_pngs(frame: &Frame) -> Result<FramePngs, ImageError> {
+    let (w, h) = (frame.width, frame.height);
+    Ok(FramePngs {
+        rgb: encode_rgb_png(w, h, &frame.rgb)?,
+        depth: encode_rgb_png(w, h, &depth_to_rgb(&frame.depth_m, 8.0))?,
+        segmentation: encode_rgb_png(w, h, &segmentation_to_rgb(&frame.instance))?,
+    })
 }
 
 fn room_color(room_type: &str) -> [u8; 3] {

@@ -1,0 +1,55 @@
+//! The TP-MDDN wire contract (package `tpmddn.v1`) and its gRPC adapters.
+//!
+//! * [`v1`]: messages, clients and servers generated from `proto/tpmddn/v1/*.proto` (no
+//!   `protoc` needed), and [`FILE_DESCRIPTOR_SET`] for gRPC reflection.
+//! * [`convert`]: `From` (domain → wire) and `TryFrom` (wire → domain, validating) conversions
+//!   between `tpmddn_core` types and the messages.
+//! * [`status`]: the error table between [`tpmddn_core::CoreError`] and [`tonic::Status`].
+//! * [`simulator`]: [`SimulatorGrpc`], the server adapter of any
+//!   [`tpmddn_core::ports::Simulator`], and [`SimulatorClient`], a client that implements the
+//!   same port, so callers run the same code in one process or across machines.
+//! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
+//! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
+//!
+//! Every server and client built here accepts messages up to [`MAX_MESSAGE_BYTES`] (a 12-view
+//! 300×300 panorama is about 12 MB, three times tonic's default limit).
+
+#![warn(missing_docs)]
+
+pub mod client;
+pub mod convert;
+pub mod server;
+pub mod simulator;
+pub mod status;
+
+/// Generated code of package `tpmddn.v1`: messages, `*_client` and `*_server` modules.
+pub mod v1 {
+    #![allow(missing_docs, clippy::all, clippy::pedantic, clippy::nursery)]
+    tonic::include_proto!("tpmddn.v1");
+}
+
+/// The encoded `google.protobuf.FileDescriptorSet` of `tpmddn.v1` (with its imports and source
+/// comments), for gRPC reflection.
+pub const FILE_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/tpmddn_v1_descriptor.bin"));
+
+/// Largest message, in bytes, that servers and clients of this crate encode or decode
+/// (64 MiB; tonic's default is 4 MiB).
+pub const MAX_MESSAGE_BYTES: usize = 64 * 1024 * 1024;
+
+/// HTTP/2 initial stream window, bytes, of servers and clients of this crate (8 MiB: a
+/// panorama streams in without waiting on window updates every megabyte).
+pub const STREAM_WINDOW_BYTES: u32 = 8 * 1024 * 1024;
+
+/// HTTP/2 initial connection window, bytes, of servers and clients of this crate (16 MiB).
+pub const CONNECTION_WINDOW_BYTES: u32 = 16 * 1024 * 1024;
+
+/// Fully-qualified gRPC name of the simulator service (`tpmddn.v1.Simulator`).
+pub const SIMULATOR_SERVICE_NAME: &str = v1::simulator_server::SERVICE_NAME;
+
+pub use client::grpc_endpoint;
+pub use server::{
+    ServeError, grpc_router, grpc_server, serve_router, serve_simulator, simulator_router,
+};
+pub use simulator::{SimulatorClient, SimulatorGrpc, simulator_service};
+pub use status::{error_from_status, server_status, status_from_error};
