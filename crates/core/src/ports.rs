@@ -2,7 +2,7 @@
 
 use async_trait::async_trait;
 
-use crate::scene::{SceneInfo, SessionInfo, SessionSpec, StepOutcome};
+use crate::scene::{SceneInfo, SceneSource, SessionInfo, SessionSpec, StepOutcome};
 use crate::{Action, AgentPose, CoreError, Frame};
 
 /// A simulator of homes: many concurrent sessions, each one house and one agent, by id.
@@ -39,4 +39,12 @@ pub trait Simulator: Send + Sync {
     ) -> Result<Option<f64>, CoreError>;
     /// Closes the session and frees it.
     async fn close_session(&self, session_id: &str) -> Result<(), CoreError>;
+}
+
+/// Looks up dataset episodes for a simulator, so a session can be opened from an episode id.
+pub trait EpisodeResolver: Send + Sync {
+    /// The house of episode `episode_id` of `split` (never itself an `Episode` source) and its
+    /// start pose; `NOT_FOUND` for an unknown split or episode.
+    fn resolve(&self, split: &str, episode_id: &str)
+    -> Result<(SceneSource, AgentPose), CoreError>;
 }

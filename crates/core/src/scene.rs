@@ -29,6 +29,13 @@ pub enum SceneSource {
         /// The iTHOR scene name.
         scene: String,
     },
+    /// A dataset episode's house; its start pose is used when the spec gives none.
+    Episode {
+        /// Dataset split (`train`, `val`, `test`, `test-long`).
+        split: String,
+        /// Episode id within the split.
+        episode_id: String,
+    },
 }
 
 /// The agent's body, camera and action sizes. Defaults are the paper's (AI2-THOR's) values.

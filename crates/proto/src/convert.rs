@@ -523,6 +523,9 @@ impl From<SceneSource> for pb::SceneSource {
                 Source::HouseJson(pb::HouseJson { name, json })
             }
             SceneSource::Ithor { scene } => Source::Ithor(pb::IthorScene { scene }),
+            SceneSource::Episode { split, episode_id } => {
+                Source::Episode(pb::EpisodeScene { split, episode_id })
+            }
         };
         pb::SceneSource {
             source: Some(source),
@@ -547,7 +550,7 @@ pub fn scene_source_from_wire(
     let source = source.source.ok_or_else(|| {
         invalid(
             &path(field, "source"),
-            "is required: one of generated, house_json, ithor",
+            "is required: one of generated, house_json, ithor, episode",
         )
     })?;
     Ok(match source {
@@ -561,6 +564,10 @@ pub fn scene_source_from_wire(
             json: h.json,
         },
         Source::Ithor(i) => SceneSource::Ithor { scene: i.scene },
+        Source::Episode(e) => SceneSource::Episode {
+            split: e.split,
+            episode_id: e.episode_id,
+        },
     })
 }
 

@@ -326,6 +326,10 @@ fn session_specs_round_trip_for_every_scene_source() {
         SceneSource::Ithor {
             scene: "FloorPlan201".into(),
         },
+        SceneSource::Episode {
+            split: "test".into(),
+            episode_id: "test-0007".into(),
+        },
     ];
     for scene in sources {
         let spec = SessionSpec {

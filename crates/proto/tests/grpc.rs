@@ -144,6 +144,7 @@ impl Simulator for FakeSimulator {
             SceneSource::Generated { seed, .. } => format!("fake-seed-{seed}"),
             SceneSource::HouseJson { name, .. } => name.clone(),
             SceneSource::Ithor { scene } => scene.clone(),
+            SceneSource::Episode { split, episode_id } => format!("{split}/{episode_id}"),
         };
         let start = spec.start_pose.unwrap_or_else(|| {
             AgentPose::new(2.0, 2.0, f64::from((spec.start_seed % 12) as u32) * 30.0)

@@ -9,7 +9,7 @@ use async_trait::async_trait;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tpmddn_core::ports::Simulator;
+use tpmddn_core::ports::{EpisodeResolver, Simulator};
 use tpmddn_core::pose::normalize_yaw_deg;
 use tpmddn_core::scene::{
     AgentConfig, SceneInfo, SceneSource, SessionInfo, SessionSpec, StepOutcome,
@@ -256,6 +256,7 @@ pub struct SimulatorEngine {
     houses: Mutex<VecDeque<(String, Arc<PreparedHouse>)>>,
     next_session: AtomicU64,
     max_sessions: usize,
+    episodes: Option<Arc<dyn EpisodeResolver>>,
 }
 
 impl Default for SimulatorEngine {
@@ -278,7 +279,14 @@ impl SimulatorEngine {
             houses: Mutex::new(VecDeque::new()),
             next_session: AtomicU64::new(1),
             max_sessions,
+            episodes: None,
         }
+    }
+
+    /// The same engine, able to open sessions from dataset episodes through `episodes`.
+    pub fn with_episodes(mut self, episodes: Arc<dyn EpisodeResolver>) -> Self {
+        self.episodes = Some(episodes);
+        self
     }
 
     /// Builds (or reuses) the prepared house for `source` and `agent`.
@@ -297,6 +305,10 @@ impl SimulatorEngine {
             }
             SceneSource::Ithor { scene } => format!("ithor:{scene}"),
             SceneSource::HouseJson { .. } => String::new(),
+            SceneSource::Episode { split, episode_id } => {
+                let (inner, _) = self.resolve_episode(split, episode_id)?;
+                return self.prepare(&inner, agent);
+            }
         };
         let key = if key.is_empty() {
             key
@@ -338,6 +350,11 @@ impl SimulatorEngine {
                 Scene::from_house(name, &house, self.catalogue)
                     .map_err(|e| CoreError::invalid_argument(e.to_string()))?
             }
+            SceneSource::Episode { .. } => {
+                return Err(CoreError::internal(
+                    "an episode resolved to another episode",
+                ));
+            }
             SceneSource::Ithor { scene } => {
                 let room = self
                     .catalogue
@@ -359,6 +376,26 @@ impl SimulatorEngine {
             }
         }
         Ok(prepared)
+    }
+
+    fn resolve_episode(
+        &self,
+        split: &str,
+        episode_id: &str,
+    ) -> Result<(SceneSource, AgentPose), CoreError> {
+        let resolver = self.episodes.as_ref().ok_or_else(|| {
+            CoreError::new(
+                tpmddn_core::ErrorKind::FailedPrecondition,
+                "this simulator was started without a dataset: it cannot open episodes",
+            )
+        })?;
+        let (source, pose) = resolver.resolve(split, episode_id)?;
+        if matches!(source, SceneSource::Episode { .. }) {
+            return Err(CoreError::internal(
+                "an episode resolved to another episode",
+            ));
+        }
+        Ok((source, pose))
     }
 
     fn session(&self, session_id: &str) -> Result<Arc<Mutex<Session>>, CoreError> {
@@ -389,7 +426,13 @@ impl SimulatorEngine {
             ));
         }
         let house = self.prepare(&spec.scene, &spec.agent)?;
-        let start = match spec.start_pose {
+        let episode_start = match &spec.scene {
+            SceneSource::Episode { split, episode_id } => {
+                Some(self.resolve_episode(split, episode_id)?.1)
+            }
+            _ => None,
+        };
+        let start = match spec.start_pose.or(episode_start) {
             Some(p) => {
                 let p = AgentPose {
                     yaw_deg: normalize_yaw_deg(p.yaw_deg),

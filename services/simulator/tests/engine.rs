@@ -558,3 +558,60 @@ fn random_start_poses_are_navigable_and_seeded() {
         engine.open(explicit).unwrap();
     }
 }
+
+struct OneEpisode;
+
+impl tpmddn_core::ports::EpisodeResolver for OneEpisode {
+    fn resolve(
+        &self,
+        split: &str,
+        episode_id: &str,
+    ) -> Result<(SceneSource, AgentPose), tpmddn_core::CoreError> {
+        if split == "test" && episode_id == "ep-1" {
+            Ok((
+                SceneSource::HouseJson {
+                    name: "ep-1 house".into(),
+                    json: room_json(false, json!([])),
+                },
+                AgentPose::new(1.0, 3.0, 90.0),
+            ))
+        } else {
+            Err(tpmddn_core::CoreError::not_found(format!(
+                "no episode {episode_id} in {split}"
+            )))
+        }
+    }
+}
+
+#[test]
+fn sessions_open_from_dataset_episodes_with_their_start_pose() {
+    let episode = |id: &str| SessionSpec {
+        scene: SceneSource::Episode {
+            split: "test".into(),
+            episode_id: id.into(),
+        },
+        agent: AgentConfig::default(),
+        start_pose: None,
+        start_seed: 0,
+    };
+    let plain = SimulatorEngine::default();
+    assert_eq!(
+        plain.open(episode("ep-1")).unwrap_err().kind,
+        ErrorKind::FailedPrecondition
+    );
+    let engine = SimulatorEngine::default().with_episodes(std::sync::Arc::new(OneEpisode));
+    let s = engine.open(episode("ep-1")).unwrap();
+    assert_eq!(s.pose, AgentPose::new(1.0, 3.0, 90.0));
+    assert_eq!(s.house_id, "ep-1 house");
+    // An explicit start pose wins over the episode's.
+    let mut spec = episode("ep-1");
+    spec.start_pose = Some(AgentPose::new(2.0, 2.0, 0.0));
+    assert_eq!(
+        engine.open(spec).unwrap().pose,
+        AgentPose::new(2.0, 2.0, 0.0)
+    );
+    assert_eq!(
+        engine.open(episode("ep-9")).unwrap_err().kind,
+        ErrorKind::NotFound
+    );
+}
