@@ -199,9 +199,9 @@ fn check(files: &[PathBuf], json_out: bool, catalogue: &Catalogue) -> anyhow::Re
             Err(e) => {
                 failed += 1;
                 if !json_out {
-                    println!("{}: error: {e:#}", file.display());
+                    println!("{}: error: {}", file.display(), crate::error_chain(&e));
                 }
-                reports.push(json!({"file": file.display().to_string(), "ok": false, "error": format!("{e:#}")}));
+                reports.push(json!({"file": file.display().to_string(), "ok": false, "error": crate::error_chain(&e)}));
             }
         }
     }
