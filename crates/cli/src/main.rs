@@ -3,6 +3,11 @@
 //! Every setting can be given as a flag or as a `TPMDDN_*` environment variable (flags win).
 
 mod data_cmd;
+mod dataset_cmd;
+mod eval_cmd;
+mod map_cmd;
+mod plan_cmd;
+mod reason_cmd;
 mod scene_cmd;
 mod serve_cmd;
 
@@ -31,6 +36,23 @@ enum Command {
     /// Run a service as a gRPC server.
     #[command(subcommand)]
     Serve(serve_cmd::ServeCommand),
+    /// The TP-MDDN dataset: generate the splits, print their statistics.
+    #[command(subcommand)]
+    Dataset(dataset_cmd::DatasetCommand),
+    /// Evaluate a reference agent (oracle, random) on a split: STL, ISR, SR, ISPL.
+    Eval(eval_cmd::EvalArgs),
+    /// Motion planning alone: plan, execute in the simulator, report reach rate and collisions.
+    #[command(subcommand)]
+    Plan(plan_cmd::PlanCommand),
+    /// MASMap against the simulator's ground truth: score it, render the semantic map.
+    #[command(subcommand)]
+    Map(map_cmd::MapCommand),
+    /// The decision modules (BreakLLM, LocateLLM, StatusMLLM): decompose, locate, score, serve.
+    #[command(subcommand)]
+    Reason(reason_cmd::ReasonCommand),
+    /// Model files: install the embedded reasoner's all-MiniLM-L6-v2.
+    #[command(subcommand)]
+    Models(reason_cmd::ModelsCommand),
 }
 
 fn main() -> std::process::ExitCode {
@@ -44,6 +66,12 @@ fn main() -> std::process::ExitCode {
         Command::Scene(c) => scene_cmd::run(c),
         Command::Data(c) => data_cmd::run(c),
         Command::Serve(c) => serve_cmd::run(c),
+        Command::Dataset(c) => dataset_cmd::run(c),
+        Command::Eval(a) => eval_cmd::run(a),
+        Command::Plan(c) => plan_cmd::run(c),
+        Command::Map(c) => map_cmd::run(c),
+        Command::Reason(c) => reason_cmd::run(c),
+        Command::Models(c) => reason_cmd::run_models(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

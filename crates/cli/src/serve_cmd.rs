@@ -18,6 +18,14 @@ pub enum ServeCommand {
         #[arg(long, env = "TPMDDN_MAX_SESSIONS", default_value_t = 1024)]
         max_sessions: usize,
     },
+    /// The motion planner (`tpmddn.v1.Planner`: plan, correct) and the fast-tempo policy
+    /// (`tpmddn.v1.Policy`: act), gRPC with health and reflection. Grids come inline in each
+    /// request until the memory bank serves them.
+    Planner {
+        /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
+        #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50053")]
+        listen: String,
+    },
 }
 
 pub fn run(command: ServeCommand) -> anyhow::Result<()> {
@@ -42,6 +50,21 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                     max_sessions,
                 ));
                 tpmddn_proto::server::serve_simulator(engine, listener, shutdown_signal()).await?;
+                Ok(())
+            }
+            ServeCommand::Planner { listen } => {
+                let listener = tokio::net::TcpListener::bind(&listen)
+                    .await
+                    .with_context(|| format!("binding {listen}"))?;
+                let addr = listener.local_addr()?;
+                println!("planner listening on {addr}");
+                tracing::info!(%addr, "planner listening");
+                let (router, _health) = tpmddn_proto::planner::planner_router(
+                    Arc::new(tpmddn_planner::AffordancePlanner),
+                    Arc::new(tpmddn_planner::DetectionPolicy::default()),
+                )
+                .await?;
+                tpmddn_proto::server::serve_router(router, listener, shutdown_signal()).await?;
                 Ok(())
             }
         }

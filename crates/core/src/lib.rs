@@ -9,8 +9,12 @@
 //! in degrees, positive looking down.
 
 pub mod action;
+pub mod decision;
 pub mod error;
 pub mod frame;
+pub mod memory;
+pub mod perception;
+pub mod planning;
 pub mod ports;
 pub mod pose;
 pub mod scene;

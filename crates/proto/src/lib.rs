@@ -18,6 +18,10 @@
 
 pub mod client;
 pub mod convert;
+pub mod decision;
+pub mod detector;
+pub mod mapping;
+pub mod planner;
 pub mod server;
 pub mod simulator;
 pub mod status;

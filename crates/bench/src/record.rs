@@ -1,0 +1,189 @@
+//! Per-episode records and the aggregate measures (the paper's Table 1 columns). Field names
+//! follow `EpisodeRecord`, `SubtaskResult` and `Metrics` of `proto/tpmddn/v1/episodes.proto`;
+//! rates are fractions in [0, 1] (reports print percentages), lengths metres, STL steps.
+
+use serde::{Deserialize, Serialize};
+use tpmddn_core::{Action, AgentPose};
+
+use crate::measures::{
+    IndependentSuccess, Ispl, MeasureValues, PathLength, StepCount, SubtaskSplMeasure,
+    SubtaskSuccess, Success,
+};
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// Every subtask was credited.
+    AllDone,
+    /// The step budget ran out.
+    MaxSteps,
+    /// The agent stopped on its own.
+    GaveUp,
+    /// An error ended it (`EpisodeRecord::error`).
+    Error,
+}
+
+/// The score of one subtask of an episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubtaskResult {
+    /// The subtask's index in the instruction.
+    pub index: u32,
+    /// The subtask text.
+    pub text: String,
+    /// The demand catalogue id.
+    pub demand_id: String,
+    /// Whether it was credited.
+    pub found: bool,
+    /// The step of the crediting `Done`.
+    pub found_step: Option<u32>,
+    /// The object (`SceneObject::name`) nearest the agent at the crediting `Done`; empty if
+    /// not found.
+    pub found_object: String,
+    /// Geodesic distance from the segment start to the goal region, metres (see
+    /// `docs/metrics.md`); `None` when unreachable.
+    pub shortest_path_m: Option<f64>,
+    /// Path walked in the segment, metres.
+    pub path_length_m: f64,
+    /// found × shortest / max(shortest, walked), [0, 1].
+    pub spl: f64,
+}
+
+/// One episode's record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// The dataset episode id.
+    pub episode_id: String,
+    /// Which repeat, from 0.
+    pub repeat: u32,
+    /// The agent's name.
+    pub agent: String,
+    /// The house.
+    pub house_id: String,
+    /// The instruction.
+    pub instruction: String,
+    /// Why it ended.
+    pub stop_reason: StopReason,
+    /// Whether every subtask was credited.
+    pub success: bool,
+    /// Primitive actions taken, `Done` included.
+    pub steps: u32,
+    /// The step budget it ran under.
+    pub max_steps: u32,
+    /// Panoramas taken (free, not counted as steps).
+    pub panoramas: u32,
+    /// Path walked, metres.
+    pub path_length_m: f64,
+    /// Per-subtask scores.
+    pub subtasks: Vec<SubtaskResult>,
+    /// Share of subtasks credited, [0, 1].
+    pub isr: f64,
+    /// Mean subtask SPL, [0, 1].
+    pub ispl: f64,
+    /// Wall time, seconds.
+    pub wall_time_s: f64,
+    /// The start pose, world frame.
+    pub start_pose: AgentPose,
+    /// The actions taken, in order (a replayable trajectory).
+    pub actions: Vec<Action>,
+    /// The error that ended it, for [`StopReason::Error`].
+    pub error: Option<String>,
+}
+
+impl EpisodeRecord {
+    /// Fills the measure-derived fields (success, steps, path, subtasks, ISR, ISPL) from
+    /// `values`; `texts` and `demand_ids` are the subtasks' texts and demand ids.
+    pub fn fill_from(&mut self, values: &MeasureValues, texts: &[String], demand_ids: &[String]) {
+        self.success = values.flag(Success::UUID);
+        self.steps = values.count(StepCount::UUID);
+        self.path_length_m = values.scalar(PathLength::UUID);
+        self.isr = values.scalar(IndependentSuccess::UUID);
+        self.ispl = values.scalar(Ispl::UUID);
+        let credits = values.credits(SubtaskSuccess::UUID);
+        let spl = values.spl(SubtaskSplMeasure::UUID);
+        self.subtasks = texts
+            .iter()
+            .enumerate()
+            .map(|(i, text)| {
+                let credit = credits.get(i).and_then(Option::as_ref);
+                let term = spl.get(i);
+                SubtaskResult {
+                    index: i as u32,
+                    text: text.clone(),
+                    demand_id: demand_ids.get(i).cloned().unwrap_or_default(),
+                    found: credit.is_some(),
+                    found_step: credit.map(|c| c.step),
+                    found_object: credit.map(|c| c.object_name.clone()).unwrap_or_default(),
+                    shortest_path_m: term.and_then(|t| t.shortest_m),
+                    path_length_m: term.map_or(0.0, |t| t.travelled_m),
+                    spl: term.map_or(0.0, |t| t.spl),
+                }
+            })
+            .collect();
+    }
+}
+
+/// Aggregate measures over scored episodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Episodes scored (records without an error).
+    pub episodes: u32,
+    /// Episodes that ended in an error (not scored).
+    pub errors: u32,
+    /// Success rate: share of episodes with every subtask credited, [0, 1].
+    pub sr: f64,
+    /// Independent success rate: share of all subtasks credited, [0, 1].
+    pub isr: f64,
+    /// Mean over episodes of the mean subtask SPL, [0, 1].
+    pub ispl: f64,
+    /// Successful trajectory length: mean steps of fully successful episodes; `None` when
+    /// none succeeded.
+    pub stl: Option<f64>,
+    /// Subtasks scored.
+    pub subtasks: u32,
+    /// Subtasks credited.
+    pub subtasks_found: u32,
+    /// Mean steps over all scored episodes.
+    pub mean_steps: f64,
+    /// Mean wall time of an episode, seconds.
+    pub mean_episode_s: f64,
+}
+
+impl Metrics {
+    /// The measures over `records` (records with an error are counted but not scored).
+    pub fn from_records(records: &[EpisodeRecord]) -> Metrics {
+        let scored: Vec<&EpisodeRecord> = records.iter().filter(|r| r.error.is_none()).collect();
+        let n = scored.len();
+        let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
+            if n == 0 {
+                0.0
+            } else {
+                scored.iter().map(|r| f(r)).sum::<f64>() / n as f64
+            }
+        };
+        let subtasks: usize = scored.iter().map(|r| r.subtasks.len()).sum();
+        let found: usize = scored
+            .iter()
+            .map(|r| r.subtasks.iter().filter(|s| s.found).count())
+            .sum();
+        let successes: Vec<&&EpisodeRecord> = scored.iter().filter(|r| r.success).collect();
+        Metrics {
+            episodes: n as u32,
+            errors: (records.len() - n) as u32,
+            sr: mean(&|r| if r.success { 1.0 } else { 0.0 }),
+            isr: if subtasks == 0 {
+                0.0
+            } else {
+                found as f64 / subtasks as f64
+            },
+            ispl: mean(&|r| r.ispl),
+            stl: (!successes.is_empty()).then(|| {
+                successes.iter().map(|r| f64::from(r.steps)).sum::<f64>() / successes.len() as f64
+            }),
+            subtasks: subtasks as u32,
+            subtasks_found: found as u32,
+            mean_steps: mean(&|r| f64::from(r.steps)),
+            mean_episode_s: mean(&|r| r.wall_time_s),
+        }
+    }
+}

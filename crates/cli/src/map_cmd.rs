@@ -1,0 +1,412 @@
+//! `tpmddn map ...`: MASMap against the simulator's ground truth.
+//!
+//! `map eval` integrates panoramas at random navigable poses of generated houses into a memory
+//! bank and scores object memory and grids; `map render` draws the resulting semantic map over
+//! the ground-truth top-down map. Until the dataset's episodes are wired in, houses are
+//! generated from `--seed` (one episode per house, assets of `--split`).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use anyhow::{Context, bail};
+use async_trait::async_trait;
+use clap::{Args, Subcommand, ValueEnum};
+use serde_json::json;
+use tpmddn_core::memory::{MemoryBank, NewEpisode};
+use tpmddn_core::perception::{GridCells, GridLayer, Mapper, MappingSettings};
+use tpmddn_core::scene::{AgentConfig, SceneInfo, SceneSource};
+use tpmddn_core::{AgentPose, CoreError, Frame};
+use tpmddn_mapping::eval::{EvalConfig, EvalCounts, EvalHouse, EvalMapper, evaluate_house};
+use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
+use tpmddn_memory::SqlMemoryBank;
+use tpmddn_simulator::SimulatorEngine;
+use tpmddn_simulator::catalogue::AssetSplit;
+use tpmddn_simulator::engine::PreparedHouse;
+use tpmddn_simulator::images::{TopDownView, top_down_map};
+use tpmddn_simulator::render::FrameBuffers;
+
+/// Map commands.
+#[derive(Debug, Subcommand)]
+pub enum MapCommand {
+    /// Score MASMap's object memory and obstacle grid against the simulator's ground truth.
+    Eval(EvalArgs),
+    /// Draw the 2D semantic map (objects labelled) over the ground-truth top-down map as a PNG.
+    Render(RenderArgs),
+}
+
+/// Which detector feeds MASMap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DetectorChoice {
+    /// The ground-truth detector (the simulator's instance segmentation).
+    Gt,
+    /// The seeded noisy detector (misses, false positives, confusions, depth noise).
+    Noisy,
+}
+
+/// What to map.
+#[derive(Debug, Args)]
+pub struct Common {
+    /// Asset split of the generated houses (train, val, test).
+    #[arg(long, default_value = "val")]
+    split: AssetSplit,
+    /// Seed of the first house; house k has seed SEED + k.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Panoramas (random navigable poses) per house.
+    #[arg(long, default_value_t = 4)]
+    poses: usize,
+    /// The detector.
+    #[arg(long, value_enum, default_value = "gt")]
+    detector: DetectorChoice,
+    /// Seed of the noisy detector.
+    #[arg(long, default_value_t = 0)]
+    noise_seed: u64,
+    /// Memory bank URL (sqlite://FILE, postgres://...; in memory by default).
+    #[arg(long, env = "TPMDDN_DATABASE_URL", default_value = "sqlite::memory:")]
+    database: String,
+}
+
+/// `map eval` arguments.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Generated houses to evaluate.
+    #[arg(long, default_value_t = 3)]
+    houses: usize,
+    /// Episodes to evaluate: one generated house each until the dataset is wired in (overrides
+    /// --houses).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Least visible pixels for an object to count in recall.
+    #[arg(long, default_value_t = EvalConfig::default().min_visible_pixels)]
+    min_visible_pixels: usize,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `map render` arguments.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print what was drawn as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A prepared simulator house as the evaluation sees it.
+struct SimHouse {
+    house: Arc<PreparedHouse>,
+    agent: AgentConfig,
+}
+
+impl EvalHouse for SimHouse {
+    fn scene_info(&self) -> SceneInfo {
+        self.house.scene.info(self.house.grid.free_area_m2())
+    }
+    fn panorama(&self, pose: &AgentPose) -> Vec<Frame> {
+        let mut buffers = FrameBuffers::new(self.agent.width, self.agent.height);
+        let n = self.agent.panorama_views;
+        (0..n)
+            .map(|k| {
+                let yaw = pose.yaw_deg + 360.0 * f64::from(k) / f64::from(n);
+                self.house.frame(
+                    &AgentPose::new(pose.x, pose.z, yaw),
+                    &self.agent,
+                    &mut buffers,
+                )
+            })
+            .collect()
+    }
+    fn navigable(&self, x: f64, z: f64) -> bool {
+        let g = &self.house.grid;
+        g.cell_of(x, z).is_some_and(|(c, r)| g.is_free(c, r))
+    }
+    fn random_pose(&self, seed: u64) -> Option<AgentPose> {
+        self.house
+            .random_pose(seed, self.agent.rotate_step_deg, &self.agent)
+    }
+}
+
+/// The mapping engine over the bank, making one fresh episode per house.
+struct Run {
+    engine: MappingEngine,
+    bank: Arc<dyn MemoryBank>,
+    noise: NoisyDetector,
+    settings: MappingSettings,
+}
+
+static NEXT_EPISODE: AtomicU64 = AtomicU64::new(1);
+
+#[async_trait]
+impl EvalMapper for Run {
+    fn mapper(&self) -> &dyn Mapper {
+        &self.engine
+    }
+    async fn new_episode(&self, house_id: &str) -> Result<String, CoreError> {
+        let stamp = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_millis())
+            .unwrap_or(0);
+        let id = format!(
+            "map-eval-{stamp}-{}-{house_id}",
+            NEXT_EPISODE.fetch_add(1, Ordering::Relaxed)
+        );
+        self.bank
+            .create_episode(NewEpisode {
+                episode_id: id.clone(),
+                house_id: house_id.to_string(),
+                instruction: String::new(),
+            })
+            .await?;
+        Ok(id)
+    }
+}
+
+impl Common {
+    async fn run(&self) -> anyhow::Result<Run> {
+        let bank: Arc<dyn MemoryBank> = Arc::new(
+            SqlMemoryBank::connect(&self.database)
+                .await
+                .with_context(|| format!("opening the memory bank {}", self.database))?,
+        );
+        let noise = NoisyDetector::new(NoiseConfig {
+            seed: self.noise_seed,
+            ..NoiseConfig::default()
+        });
+        let engine = MappingEngine::new(bank.clone()).with_detector(NOISY, Arc::new(noise));
+        let settings = MappingSettings {
+            segmenter: match self.detector {
+                DetectorChoice::Gt => String::new(),
+                DetectorChoice::Noisy => NOISY.to_string(),
+            },
+            ..MappingSettings::default()
+        };
+        Ok(Run {
+            engine,
+            bank,
+            noise,
+            settings,
+        })
+    }
+
+    fn house(&self, sim: &SimulatorEngine, seed: u64) -> anyhow::Result<SimHouse> {
+        let agent = AgentConfig::default();
+        let house = sim
+            .prepare(
+                &SceneSource::Generated {
+                    seed,
+                    rooms: None,
+                    asset_split: Some(self.split.to_string()),
+                },
+                &agent,
+            )
+            .with_context(|| format!("generating house {seed}"))?;
+        Ok(SimHouse { house, agent })
+    }
+
+    fn noise<'a>(&self, run: &'a Run) -> Option<&'a NoisyDetector> {
+        (self.detector == DetectorChoice::Noisy).then_some(&run.noise)
+    }
+}
+
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
+/// Runs a map command.
+pub fn run(command: MapCommand) -> anyhow::Result<()> {
+    let rt = runtime()?;
+    match command {
+        MapCommand::Eval(args) => rt.block_on(eval(args)),
+        MapCommand::Render(args) => rt.block_on(render(args)),
+    }
+}
+
+fn round4(v: f64) -> f64 {
+    (v * 10_000.0).round() / 10_000.0
+}
+
+async fn eval(args: EvalArgs) -> anyhow::Result<()> {
+    let c = &args.common;
+    let houses = args.episodes.unwrap_or(args.houses);
+    if houses == 0 || c.poses == 0 {
+        bail!("--houses (or --episodes) and --poses must be at least 1");
+    }
+    let run = c.run().await?;
+    let sim = SimulatorEngine::default();
+    let config = EvalConfig {
+        min_visible_pixels: args.min_visible_pixels,
+        ..EvalConfig::default()
+    };
+    let mut total = EvalCounts::default();
+    let mut per_house = Vec::new();
+    let started = std::time::Instant::now();
+    for k in 0..houses as u64 {
+        let seed = c.seed + k;
+        let house = c.house(&sim, seed)?;
+        let e = evaluate_house(
+            &house,
+            &run,
+            c.poses,
+            seed,
+            &run.settings,
+            c.noise(&run),
+            &config,
+        )
+        .await
+        .with_context(|| format!("evaluating house {seed}"))?;
+        if !args.json {
+            let s = e.scores;
+            println!(
+                "{:<36} poses {}  precision {:.3}  recall {:.3}  centre error {:.3} m  duplicates {}  grid agreement {:.3}",
+                e.house_id,
+                e.poses,
+                s.precision,
+                s.recall,
+                s.center_error_m,
+                s.duplicates,
+                s.grid_agreement
+            );
+        }
+        total.add(&e.counts);
+        per_house.push(e);
+    }
+    let s = total.scores();
+    let detector = match c.detector {
+        DetectorChoice::Gt => "ground-truth",
+        DetectorChoice::Noisy => "noisy",
+    };
+    if args.json {
+        crate::print_json(&json!({
+            "split": c.split.to_string(),
+            "detector": detector,
+            "houses": houses,
+            "poses_per_house": c.poses,
+            "min_visible_pixels": config.min_visible_pixels,
+            "precision": round4(s.precision),
+            "recall": round4(s.recall),
+            "center_error_m": round4(s.center_error_m),
+            "center_error_max_m": round4(s.center_error_max_m),
+            "duplicates": s.duplicates,
+            "grid_agreement": round4(s.grid_agreement),
+            "counts": total,
+            "per_house": per_house,
+            "seconds": round4(started.elapsed().as_secs_f64()),
+        }))?;
+    } else {
+        println!(
+            "{detector} detector, {houses} houses x {} panoramas: precision {:.3}  recall {:.3} ({} of {} objects with >= {} visible pixels)  centre error {:.3} m (max {:.3})  duplicates {}  grid agreement {:.3} over {} observed cells",
+            c.poses,
+            s.precision,
+            s.recall,
+            total.recalled,
+            total.eligible,
+            config.min_visible_pixels,
+            s.center_error_m,
+            s.center_error_max_m,
+            s.duplicates,
+            s.grid_agreement,
+            total.observed_cells
+        );
+    }
+    Ok(())
+}
+
+async fn render(args: RenderArgs) -> anyhow::Result<()> {
+    let c = &args.common;
+    let run = c.run().await?;
+    let sim = SimulatorEngine::default();
+    let house = c.house(&sim, c.seed)?;
+    let info = house.scene_info();
+    let episode = run.new_episode(&info.house_id).await?;
+    let mut poses = Vec::new();
+    for k in 0..c.poses as u64 {
+        let Some(pose) = house.random_pose(c.seed.wrapping_mul(1000).wrapping_add(k)) else {
+            continue;
+        };
+        let mut frames = house.panorama(&pose);
+        if let Some(n) = c.noise(&run) {
+            n.apply_depth_noise(&mut frames);
+        }
+        run.engine
+            .integrate(&episode, k as u32 * 10, &frames, &run.settings)
+            .await?;
+        poses.push(pose);
+    }
+    let objects = run.engine.objects(&episode, &[]).await?;
+    let grids = run.engine.grids(&episode, &[GridLayer::Obstacle]).await?;
+
+    let scene = &house.house.scene;
+    let mut canvas = top_down_map(scene, Some(&house.house.grid), None);
+    let view = TopDownView::of(scene, 60.0);
+    if let Some(g) = grids.first()
+        && let GridCells::U8(cells) = &g.cells
+    {
+        let h = g.cell_m / 2.0;
+        for row in 0..g.rows {
+            for col in 0..g.cols {
+                if cells[(row * g.cols + col) as usize] != 0 {
+                    let [x, z] = g.center_of(col, row);
+                    let pts = [
+                        view.px(x - h, z - h),
+                        view.px(x + h, z - h),
+                        view.px(x + h, z + h),
+                        view.px(x - h, z + h),
+                    ];
+                    canvas.fill_polygon(&pts, [200, 60, 60], 0.25);
+                }
+            }
+        }
+    }
+    for o in &objects {
+        let b = o.bbox_xz;
+        let corners = [
+            view.px(b[0], b[1]),
+            view.px(b[2], b[1]),
+            view.px(b[2], b[3]),
+            view.px(b[0], b[3]),
+        ];
+        for k in 0..4 {
+            canvas.line(corners[k], corners[(k + 1) % 4], [20, 60, 200], 2.0);
+        }
+        let p = view.px(o.center_xz[0], o.center_xz[1]);
+        canvas.disc(p, 3.0, [20, 60, 200]);
+        let label = format!("{}:{}", o.object_id, o.object_class);
+        canvas.text(p[0] as i64 + 4, p[1] as i64 + 4, &label, [10, 30, 150]);
+    }
+    for pose in &poses {
+        canvas.disc(view.px(pose.x, pose.z), 6.0, [220, 30, 30]);
+    }
+    let png = canvas.to_png()?;
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(&args.out, png).with_context(|| format!("writing {}", args.out.display()))?;
+    if args.json {
+        crate::print_json(&json!({
+            "house_id": info.house_id,
+            "out": args.out.display().to_string(),
+            "poses": poses.len(),
+            "objects": objects.len(),
+        }))?;
+    } else {
+        println!(
+            "{}: {} objects from {} panoramas -> {}",
+            info.house_id,
+            objects.len(),
+            poses.len(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}

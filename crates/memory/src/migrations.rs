@@ -1,0 +1,62 @@
+//! The schema migrations, embedded in the binary from `migrations/sqlite/` and
+//! `migrations/postgres/` at the repository root (one folder per dialect).
+//!
+//! They are embedded with `include_str!` and handed to sqlx's [`Migrator`] (which checksums and
+//! applies them exactly as `sqlx::migrate!` would) because `sqlx::migrate!` needs sqlx's
+//! `macros` feature, and that builds sqlx and the bundled SQLite a second time for the
+//! proc-macro host. A test checks that every `.sql` file in the folders is listed here.
+
+use std::borrow::Cow;
+
+use sqlx::SqlStr;
+use sqlx::migrate::{Migration, MigrationType, Migrator};
+
+/// Which SQL dialect a database speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dialect {
+    /// SQLite 3 (bundled).
+    Sqlite,
+    /// PostgreSQL (12 or newer).
+    Postgres,
+}
+
+/// One embedded migration: version, description, SQL.
+type Embedded = (i64, &'static str, &'static str);
+
+/// SQLite migrations, by version.
+pub const SQLITE: &[Embedded] = &[(
+    1,
+    "memory banks",
+    include_str!("../../../migrations/sqlite/0001_memory_banks.sql"),
+)];
+
+/// Postgres migrations, by version.
+pub const POSTGRES: &[Embedded] = &[(
+    1,
+    "memory banks",
+    include_str!("../../../migrations/postgres/0001_memory_banks.sql"),
+)];
+
+/// The migrator for `dialect`: every embedded migration of that dialect, each in its own
+/// transaction, with sqlx's bookkeeping table `_sqlx_migrations` (and, on Postgres, an advisory
+/// lock so replicas starting together migrate once).
+pub fn migrator(dialect: Dialect) -> Migrator {
+    let embedded = match dialect {
+        Dialect::Sqlite => SQLITE,
+        Dialect::Postgres => POSTGRES,
+    };
+    Migrator::with_migrations(
+        embedded
+            .iter()
+            .map(|&(version, description, sql)| {
+                Migration::new(
+                    version,
+                    Cow::Borrowed(description),
+                    MigrationType::Simple,
+                    SqlStr::from_static(sql),
+                    false,
+                )
+            })
+            .collect(),
+    )
+}

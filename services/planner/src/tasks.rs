@@ -1,0 +1,164 @@
+//! Navigation tasks drawn from a simulator house's ground truth, for evaluation and tests: a
+//! random navigable start pose and a random object to reach, with whether the object is
+//! reachable (the simulator's navigable grid has a cell within ε_dis of the object's centre
+//! joined to the start), and the choice of an obstacle to hide from the planner.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tpmddn_core::AgentPose;
+use tpmddn_core::planning::{GridCell, PlanTarget, PlannerSettings, PlanningGrid};
+use tpmddn_core::scene::AgentConfig;
+use tpmddn_simulator::engine::PreparedHouse;
+
+use crate::ground_truth::{blocking_object_ids, ground_truth_grid};
+use crate::planner::{AffordancePlanner, Sampling};
+
+/// The paper's success distance ε_dis, metres.
+pub const EPSILON_DIS_M: f64 = 1.5;
+
+/// One task: go from `start` to within ε_dis of an object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// The start pose (a navigable cell centre of the planner's grid, yaw a multiple of the
+    /// rotation step).
+    pub start: AgentPose,
+    /// The object's instance id.
+    pub object_id: u32,
+    /// The object's type.
+    pub object_type: String,
+    /// The object's centre on the floor, world (x, z), metres.
+    pub object_xz: [f64; 2],
+    /// Whether the simulator's ground-truth grid has a cell within ε_dis of the object's centre
+    /// that a path joins to the start.
+    pub reachable: bool,
+}
+
+impl Task {
+    /// The planner target of the task: the object's centre (the semantic affordance's target
+    /// point), classed by its type.
+    pub fn target(&self) -> PlanTarget {
+        PlanTarget::point(self.object_xz, self.object_type.clone())
+    }
+
+    /// Whether `pose` is within ε_dis of the object's centre.
+    pub fn reached_by(&self, pose: &AgentPose) -> bool {
+        pose.distance_xz(self.object_xz[0], self.object_xz[1]) <= EPSILON_DIS_M
+    }
+}
+
+/// `count` tasks in `house`, drawn with `seed`: starts on the navigable cells of `grid` where the
+/// simulator also accepts the agent, objects among the house's non-structural objects.
+pub fn sample_tasks(
+    house: &PreparedHouse,
+    agent: &AgentConfig,
+    grid: &PlanningGrid,
+    count: usize,
+    seed: u64,
+) -> Vec<Task> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let starts: Vec<usize> = (0..grid.cells.len())
+        .filter(|&i| grid.cells[i] == GridCell::Navigable)
+        .collect();
+    let objects: Vec<_> = house.scene.items().collect();
+    let mut out = Vec::new();
+    if starts.is_empty() || objects.is_empty() {
+        return out;
+    }
+    let g = grid.geometry;
+    let turns = (360.0 / agent.rotate_step_deg).round().max(1.0) as u32;
+    let mut attempts = 0;
+    while out.len() < count && attempts < count * 50 {
+        attempts += 1;
+        let i = starts[rng.random_range(0..starts.len())];
+        let [x, z] = g.center_of(i % g.cols, i / g.cols);
+        let yaw = f64::from(rng.random_range(0..turns)) * agent.rotate_step_deg;
+        let start = AgentPose::new(x, z, yaw);
+        if house.pose_error(&start, agent).is_some() {
+            continue;
+        }
+        let o = objects[rng.random_range(0..objects.len())];
+        let object_xz = [o.center[0], o.center[2]];
+        let reachable = house
+            .grid
+            .nearest_free(object_xz[0], object_xz[1], EPSILON_DIS_M)
+            .is_some_and(|(c, r)| {
+                house
+                    .grid
+                    .geodesic_distance([x, z], house.grid.center_of(c, r))
+                    .is_some()
+            });
+        out.push(Task {
+            start,
+            object_id: o.id,
+            object_type: o.object_type.clone(),
+            object_xz,
+            reachable,
+        });
+    }
+    out
+}
+
+/// An object to hide from the planner for `task`: a blocking object (not the target, not what
+/// the target rests on) whose absence from the grid sends the planner's path through the
+/// object's real footprint, preferring objects near the straight line from the start to the
+/// target; `None` when no candidate does. Returns the id and the planner grid without it.
+pub fn choose_hidden_obstacle(
+    house: &PreparedHouse,
+    task: &Task,
+    settings: &PlannerSettings,
+    cell_m: f64,
+) -> Option<(u32, PlanningGrid)> {
+    let parent = house.scene.object(task.object_id).and_then(|o| o.parent);
+    let a = [task.start.x, task.start.z];
+    let b = task.object_xz;
+    let seg = |p: [f64; 2]| {
+        let (vx, vz) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = (vx * vx + vz * vz).max(1e-12);
+        let t = (((p[0] - a[0]) * vx + (p[1] - a[1]) * vz) / len2).clamp(0.0, 1.0);
+        ((p[0] - a[0] - t * vx).powi(2) + (p[1] - a[1] - t * vz).powi(2)).sqrt()
+    };
+    let mut candidates: Vec<(f64, u32)> = blocking_object_ids(house)
+        .into_iter()
+        .filter(|id| *id != task.object_id && Some(*id) != parent)
+        .filter_map(|id| {
+            let o = house.scene.object(id)?;
+            Some((seg([o.center[0], o.center[2]]), id))
+        })
+        .collect();
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let planner = AffordancePlanner;
+    for &(_, id) in candidates.iter().take(6) {
+        let grid = ground_truth_grid(house, settings.agent_radius_m, cell_m, &[id]);
+        let Ok(report) = planner.plan_on(
+            &grid,
+            &task.start,
+            &task.target(),
+            settings,
+            Sampling::Normal,
+        ) else {
+            continue;
+        };
+        let Some(plan) = report.plan() else {
+            continue;
+        };
+        let crosses = report.trajectory.iter().any(|p| {
+            house
+                .world
+                .obstacles
+                .iter()
+                .filter(|o| o.instance_id == id)
+                .any(|o| o.distance(p.x, p.z) < settings.agent_radius_m)
+        }) || plan.path.iter().any(|p| {
+            house
+                .world
+                .obstacles
+                .iter()
+                .filter(|o| o.instance_id == id)
+                .any(|o| o.distance(p[0], p[1]) < settings.agent_radius_m)
+        });
+        if crosses {
+            return Some((id, grid));
+        }
+    }
+    None
+}
