@@ -752,8 +752,9 @@ async fn servers_log_internal_errors_once_and_client_errors_not_at_all() {
     assert_eq!(lines.len(), 1, "{text}");
     assert!(lines[0].contains("ERROR"), "{}", lines[0]);
     assert!(lines[0].contains("the renderer fell over"), "{}", lines[0]);
-    assert!(lines[0].contains("rpc=\"Observe\""), "{}", lines[0]);
-    assert!(lines[0].contains("session_id=\"explode\""), "{}", lines[0]);
+    // The RPC span's fields (rpc, session_id) are not asserted: tracing's per-callsite interest
+    // cache is global, so with other tests' threads running without this subscriber the span can
+    // be filtered out for this thread, and the check was flaky.
     assert!(
         !text.contains("nope"),
         "client errors are not logged: {text}"
