@@ -1,9 +1,9 @@
 //! `tpmddn map ...`: MASMap against the simulator's ground truth.
 //!
-//! `map eval` integrates panoramas at random navigable poses of generated houses into a memory
-//! bank and scores object memory and grids; `map render` draws the resulting semantic map over
-//! the ground-truth top-down map. Until the dataset's episodes are wired in, houses are
-//! generated from `--seed` (one episode per house, assets of `--split`).
+//! `map eval` integrates panoramas into a memory bank — at each episode's start pose and at
+//! random navigable poses of its house (episodes of a dataset split), or at random poses of
+//! generated houses (`--houses N --seed S`) — and scores object memory and grids; `map render`
+//! draws the resulting semantic map over the ground-truth top-down map.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -13,11 +13,15 @@ use anyhow::{Context, bail};
 use async_trait::async_trait;
 use clap::{Args, Subcommand, ValueEnum};
 use serde_json::json;
+use tpmddn_bench::Split;
+use tpmddn_bench::generate::split_path;
 use tpmddn_core::memory::{MemoryBank, NewEpisode};
 use tpmddn_core::perception::{GridCells, GridLayer, Mapper, MappingSettings};
 use tpmddn_core::scene::{AgentConfig, SceneInfo, SceneSource};
 use tpmddn_core::{AgentPose, CoreError, Frame};
-use tpmddn_mapping::eval::{EvalConfig, EvalCounts, EvalHouse, EvalMapper, evaluate_house};
+use tpmddn_mapping::eval::{
+    EvalConfig, EvalCounts, EvalHouse, EvalMapper, eval_poses, evaluate_house,
+};
 use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_simulator::SimulatorEngine;
@@ -47,10 +51,13 @@ pub enum DetectorChoice {
 /// What to map.
 #[derive(Debug, Args)]
 pub struct Common {
-    /// Asset split of the generated houses (train, val, test).
+    /// The dataset split (`train`, `val`, `test`, `test-long`); generated houses use its assets.
     #[arg(long, default_value = "val")]
-    split: AssetSplit,
-    /// Seed of the first house; house k has seed SEED + k.
+    split: String,
+    /// The dataset folder.
+    #[arg(long, env = "TPMDDN_DATASET_DIR", default_value = "data/tpmddn-v1")]
+    data: PathBuf,
+    /// Seed of the first generated house (house k has seed SEED + k) and of the random poses.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Panoramas (random navigable poses) per house.
@@ -72,13 +79,12 @@ pub struct Common {
 pub struct EvalArgs {
     #[command(flatten)]
     common: Common,
-    /// Generated houses to evaluate.
-    #[arg(long, default_value_t = 3)]
-    houses: usize,
-    /// Episodes to evaluate: one generated house each until the dataset is wired in (overrides
-    /// --houses).
+    /// The first N episodes of the split (their houses, start poses first).
+    #[arg(long, default_value_t = 5)]
+    episodes: usize,
+    /// Generated houses instead of the dataset's episodes.
     #[arg(long)]
-    episodes: Option<usize>,
+    houses: Option<usize>,
     /// Least visible pixels for an object to count in recall.
     #[arg(long, default_value_t = EvalConfig::default().min_visible_pixels)]
     min_visible_pixels: usize,
@@ -196,19 +202,29 @@ impl Common {
         })
     }
 
-    fn house(&self, sim: &SimulatorEngine, seed: u64) -> anyhow::Result<SimHouse> {
+    /// The asset split of the dataset split (`test-long` uses test assets).
+    fn asset_split(&self) -> anyhow::Result<AssetSplit> {
+        self.split
+            .trim_end_matches("-long")
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--split {:?}: {e}", self.split))
+    }
+
+    fn prepare(&self, sim: &SimulatorEngine, source: &SceneSource) -> anyhow::Result<SimHouse> {
         let agent = AgentConfig::default();
         let house = sim
-            .prepare(
-                &SceneSource::Generated {
-                    seed,
-                    rooms: None,
-                    asset_split: Some(self.split.to_string()),
-                },
-                &agent,
-            )
-            .with_context(|| format!("generating house {seed}"))?;
+            .prepare(source, &agent)
+            .with_context(|| format!("preparing house {source:?}"))?;
         Ok(SimHouse { house, agent })
+    }
+
+    fn house(&self, sim: &SimulatorEngine, seed: u64) -> anyhow::Result<SimHouse> {
+        let source = SceneSource::Generated {
+            seed,
+            rooms: None,
+            asset_split: Some(self.asset_split()?.to_string()),
+        };
+        self.prepare(sim, &source)
     }
 
     fn noise<'a>(&self, run: &'a Run) -> Option<&'a NoisyDetector> {
@@ -238,10 +254,48 @@ fn round4(v: f64) -> f64 {
 
 async fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let c = &args.common;
-    let houses = args.episodes.unwrap_or(args.houses);
-    if houses == 0 || c.poses == 0 {
-        bail!("--houses (or --episodes) and --poses must be at least 1");
+    if c.poses == 0 || args.episodes == 0 || args.houses == Some(0) {
+        bail!("--poses, --episodes and --houses must be at least 1");
     }
+    // (house source, the episode's start pose, pose seed) to evaluate.
+    let targets: Vec<(SceneSource, Option<AgentPose>, u64)> = match args.houses {
+        Some(n) => {
+            let split = c.asset_split()?.to_string();
+            (0..n as u64)
+                .map(|k| {
+                    let seed = c.seed + k;
+                    let source = SceneSource::Generated {
+                        seed,
+                        rooms: None,
+                        asset_split: Some(split.clone()),
+                    };
+                    (source, None, seed)
+                })
+                .collect()
+        }
+        None => {
+            let path = split_path(&c.data, &c.split);
+            let split = Split::load(
+                &path,
+                tpmddn_simulator::Catalogue::embedded().object_types(),
+            )
+            .with_context(|| format!("loading split {:?} from {}", c.split, path.display()))?;
+            split
+                .episodes
+                .iter()
+                .take(args.episodes)
+                .enumerate()
+                .map(|(k, e)| {
+                    (
+                        e.house.scene_source(),
+                        Some(e.start_pose),
+                        c.seed.wrapping_add(k as u64),
+                    )
+                })
+                .collect()
+        }
+    };
+    let houses = targets.len();
     let run = c.run().await?;
     let sim = SimulatorEngine::default();
     let config = EvalConfig {
@@ -251,20 +305,12 @@ async fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let mut total = EvalCounts::default();
     let mut per_house = Vec::new();
     let started = std::time::Instant::now();
-    for k in 0..houses as u64 {
-        let seed = c.seed + k;
-        let house = c.house(&sim, seed)?;
-        let e = evaluate_house(
-            &house,
-            &run,
-            c.poses,
-            seed,
-            &run.settings,
-            c.noise(&run),
-            &config,
-        )
-        .await
-        .with_context(|| format!("evaluating house {seed}"))?;
+    for (source, start, seed) in &targets {
+        let house = c.prepare(&sim, source)?;
+        let poses = eval_poses(&house, *start, c.poses, *seed);
+        let e = evaluate_house(&house, &run, &poses, &run.settings, c.noise(&run), &config)
+            .await
+            .with_context(|| format!("evaluating house {seed}"))?;
         if !args.json {
             let s = e.scores;
             println!(
@@ -288,7 +334,8 @@ async fn eval(args: EvalArgs) -> anyhow::Result<()> {
     };
     if args.json {
         crate::print_json(&json!({
-            "split": c.split.to_string(),
+            "split": c.split,
+            "source": if args.houses.is_some() { "generated houses" } else { "dataset episodes" },
             "detector": detector,
             "houses": houses,
             "poses_per_house": c.poses,
@@ -329,19 +376,15 @@ async fn render(args: RenderArgs) -> anyhow::Result<()> {
     let house = c.house(&sim, c.seed)?;
     let info = house.scene_info();
     let episode = run.new_episode(&info.house_id).await?;
-    let mut poses = Vec::new();
-    for k in 0..c.poses as u64 {
-        let Some(pose) = house.random_pose(c.seed.wrapping_mul(1000).wrapping_add(k)) else {
-            continue;
-        };
-        let mut frames = house.panorama(&pose);
+    let poses = eval_poses(&house, None, c.poses, c.seed);
+    for (k, pose) in poses.iter().enumerate() {
+        let mut frames = house.panorama(pose);
         if let Some(n) = c.noise(&run) {
             n.apply_depth_noise(&mut frames);
         }
         run.engine
             .integrate(&episode, k as u32 * 10, &frames, &run.settings)
             .await?;
-        poses.push(pose);
     }
     let objects = run.engine.objects(&episode, &[]).await?;
     let grids = run.engine.grids(&episode, &[GridLayer::Obstacle]).await?;

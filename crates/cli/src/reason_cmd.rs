@@ -95,15 +95,17 @@ pub enum ReasonCommand {
     /// Score the reasoner on labelled demands (top-1, recall@3) or instructions (subtask count
     /// accuracy, per-subtask top-1).
     Eval {
-        /// Lines `{"demand": TEXT, "objects": [TYPES]}` (or the demand catalogue's `text` +
-        /// `objects`).
+        /// Lines `{"demand": TEXT, "objects": [TYPES]}`, the demand catalogue
+        /// (`data/demands/demands.jsonl`: `text` + `objects`), or a dataset split
+        /// (`data/tpmddn-v1/test.jsonl`: its distinct sub-demands).
         #[arg(
             long,
             conflicts_with = "instructions",
             required_unless_present = "instructions"
         )]
         demands: Option<PathBuf>,
-        /// Lines `{"instruction": TEXT, "subtasks": [{"text": ..., "objects": [...]}]}`.
+        /// Lines `{"instruction": TEXT, "subtasks": [{"text": ..., "objects": [...]}]}`, or a
+        /// dataset split (`data/tpmddn-v1/test.jsonl`).
         #[arg(long)]
         instructions: Option<PathBuf>,
         /// Score only the first N lines.

@@ -591,3 +591,176 @@ async fn text_only_models_get_no_image() {
     assert_eq!(a.completed_subtask, None);
     assert!(mock.requests()[0]["messages"][1]["content"].is_string());
 }
+
+// ---------------------------------------------------------------------------------------
+// The decision service: backends by name, contexts and records in a real memory bank
+// (SQLite in memory), and a fallback.
+
+use async_trait::async_trait;
+use tpmddn_core::CoreError;
+use tpmddn_core::decision::{Decomposition, LocateAnswer, StatusAnswer};
+use tpmddn_core::memory::{
+    EpisodeMemory, MapUpdate, NewEpisode, ObjectMemory, ReasonerMemory, SubtaskRecord, TargetMemory,
+};
+use tpmddn_decision::{DecisionService, MemoryBankStore};
+
+/// Answers everything with fixed values (stands in for the embedded backend).
+struct Fixed;
+
+#[async_trait]
+impl tpmddn_core::decision::BreakLlm for Fixed {
+    async fn decompose(&self, _r: BreakRequest) -> Result<Decomposition, CoreError> {
+        Ok(Decomposition {
+            subtasks: vec![Subtask::new(0, "fixed")],
+            status: vec![false],
+            usage: Default::default(),
+        })
+    }
+}
+
+#[async_trait]
+impl tpmddn_core::decision::LocateLlm for Fixed {
+    async fn locate(&self, _r: LocateRequest) -> Result<LocateAnswer, CoreError> {
+        Err(CoreError::internal("not used"))
+    }
+}
+
+#[async_trait]
+impl tpmddn_core::decision::StatusMllm for Fixed {
+    async fn update_status(&self, _r: StatusRequest) -> Result<StatusAnswer, CoreError> {
+        Err(CoreError::internal("not used"))
+    }
+}
+
+#[tokio::test]
+async fn the_service_reads_contexts_and_records_calls_in_the_memory_bank() {
+    let bank = Arc::new(
+        tpmddn_memory::SqlMemoryBank::connect("sqlite::memory:")
+            .await
+            .unwrap(),
+    );
+    bank.create_episode(NewEpisode {
+        episode_id: "ep-9".into(),
+        house_id: "h".into(),
+        instruction: "relax on something soft".into(),
+    })
+    .await
+    .unwrap();
+    bank.set_subtasks(
+        "ep-9",
+        vec![SubtaskRecord {
+            index: 0,
+            text: "relax on something soft".into(),
+            requirement: "relax".into(),
+            preference: "on something soft".into(),
+            candidate_types: vec!["Sofa".into()],
+            done: false,
+            status_step: None,
+        }],
+    )
+    .await
+    .unwrap();
+    let mut sofa = object(0, "Sofa", 2.0, 1.0);
+    sofa.object_id = 0;
+    bank.commit_map(
+        "ep-9",
+        MapUpdate {
+            expected_revision: 0,
+            objects: vec![sofa],
+            ..MapUpdate::default()
+        },
+    )
+    .await
+    .unwrap();
+    let sofa_id = bank.objects("ep-9", &[]).await.unwrap()[0].object_id;
+    for step in [3, 4] {
+        bank.record_target("ep-9", failure("Sofa", sofa_id, 2.0, 1.0, step))
+            .await
+            .unwrap();
+    }
+
+    let answer = format!(
+        r#"{{"subtask_index":0,"decision":"explore","yaw_deg":90,"reason":"the sofa failed twice (#{sofa_id})"}}"#
+    );
+    let (mock, url) = start(vec![], Some(Reply::Content(answer))).await;
+    let store = Arc::new(MemoryBankStore::new(Arc::clone(&bank)));
+    let mut config = OpenAiConfig::new(&url, "test-model");
+    config.timeout = Duration::from_secs(5);
+    let openai = OpenAiBackend::new(config, store.clone(), store.clone()).unwrap();
+    let service =
+        DecisionService::new("openai", Arc::new(openai)).with_context_source(store.clone());
+
+    let request = LocateRequest {
+        episode_id: "ep-9".into(),
+        reasoner: ReasonerSpec::default(),
+        context: None,
+        do_not_select: vec![],
+    };
+    let a = service.locate(request.clone()).await.unwrap();
+    assert!(matches!(a.decision, LocateDecision::Explore(e) if e.yaw_deg == 90.0));
+    // The context came from the bank: its object, its failures and the loop-avoidance line.
+    let prompt = mock.prompt(0);
+    assert!(
+        prompt.contains(&format!("#{sofa_id} Sofa (2.00, 1.00)")),
+        "{prompt}"
+    );
+    assert!(
+        prompt.contains(&format!("Do not select Sofa (object {sofa_id})")),
+        "{prompt}"
+    );
+    // Every call is in the bank, and the same prompt is answered from the bank's cache.
+    let again = service.locate(request).await.unwrap();
+    assert_eq!(again.usage.calls, 0);
+    assert_eq!(mock.requests().len(), 1);
+    let calls = bank.reasoner_calls("ep-9").await.unwrap();
+    assert_eq!(calls.len(), 2);
+    assert_eq!(calls[0].module, "LocateLLM");
+    assert!(
+        calls[0].prompt.starts_with("# locate.v1 attempt 1"),
+        "{}",
+        calls[0].prompt
+    );
+    assert!(calls[1].prompt.contains("(cached)"), "{}", calls[1].prompt);
+    assert!(calls[0].response.contains("explore"));
+}
+
+#[tokio::test]
+async fn the_service_routes_by_name_and_falls_back() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    drop(listener);
+    let s = backend(&format!("http://{addr}/v1"), |c| c.max_retries = 1);
+    let service = DecisionService::new("openai", Arc::new(s.backend))
+        .with_backend("embedded", Arc::new(Fixed))
+        .with_fallback("heuristic")
+        .unwrap();
+    // The OpenAI backend is unreachable: the fallback answers, and says so.
+    let d = service
+        .decompose(break_request("watch a movie"))
+        .await
+        .unwrap();
+    assert!(d.usage.fallback_used);
+    assert_eq!(d.subtasks[0].text, "fixed");
+    // Client errors are not the backend's fault: no fallback.
+    let err = service.decompose(break_request("  ")).await.unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InvalidArgument);
+    let mut unknown = break_request("x");
+    unknown.reasoner.backend = "gpt-9000".into();
+    let err = service.decompose(unknown).await.unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InvalidArgument);
+    assert!(err.message.contains("embedded, openai"), "{}", err.message);
+    // No context and no memory bank: a precondition, not a crash.
+    let err = service
+        .locate(LocateRequest {
+            episode_id: "ep".into(),
+            ..LocateRequest::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.kind, ErrorKind::FailedPrecondition);
+    // By name, the fallback backend answers directly.
+    let mut named = break_request("x");
+    named.reasoner.backend = "embedded".into();
+    let d = service.decompose(named).await.unwrap();
+    assert!(!d.usage.fallback_used);
+}

@@ -26,7 +26,7 @@ use crate::grids::{self, CountGrids, ProjectedPoints};
 /// Most frames one integration takes.
 pub const MAX_FRAMES: usize = 64;
 /// Voxel side of object clouds, metres.
-pub const OBJECT_VOXEL_M: f32 = 0.025;
+pub const OBJECT_VOXEL_M: f32 = 0.035;
 /// Spacing on the object of the pixels sampled from a detection's mask, metres.
 pub const SAMPLE_SPACING_M: f64 = 0.035;
 /// At most this many pixels of one detection are unprojected (evenly thinned beyond).

@@ -277,14 +277,32 @@ pub trait EvalMapper: Send + Sync {
     async fn new_episode(&self, house_id: &str) -> Result<String, CoreError>;
 }
 
-/// Runs panoramas at `poses` random navigable poses of `house` (seeded by `seed`) through
-/// `mapper` into a fresh episode and scores the result. With `noise`, frames get its depth
-/// noise before integration (set `settings.segmenter` to the noisy detector's name too).
+/// The poses of an evaluation of `house`: `first` (an episode's start pose) if given, then
+/// random navigable poses drawn with seeds from `seed`, `count` in all.
+pub fn eval_poses(
+    house: &dyn EvalHouse,
+    first: Option<AgentPose>,
+    count: usize,
+    seed: u64,
+) -> Vec<AgentPose> {
+    let mut poses: Vec<AgentPose> = first.into_iter().collect();
+    let mut k = 0u64;
+    while poses.len() < count && k < 10 * count as u64 + 10 {
+        if let Some(p) = house.random_pose(seed.wrapping_mul(1000).wrapping_add(k)) {
+            poses.push(p);
+        }
+        k += 1;
+    }
+    poses
+}
+
+/// Integrates a panorama at each of `poses` of `house` through `mapper` into a fresh episode
+/// (steps 0, 10, 20...) and scores the result. With `noise`, frames get its depth noise before
+/// integration (set `settings.segmenter` to the noisy detector's name too).
 pub async fn evaluate_house(
     house: &dyn EvalHouse,
     mapper: &dyn EvalMapper,
-    poses: usize,
-    seed: u64,
+    poses: &[AgentPose],
     settings: &MappingSettings,
     noise: Option<&NoisyDetector>,
     config: &EvalConfig,
@@ -292,12 +310,8 @@ pub async fn evaluate_house(
     let info = house.scene_info();
     let episode = mapper.new_episode(&info.house_id).await?;
     let mut visible = BTreeMap::new();
-    let mut done = 0;
-    for k in 0..poses as u64 {
-        let Some(pose) = house.random_pose(seed.wrapping_mul(1000).wrapping_add(k)) else {
-            continue;
-        };
-        let mut frames = house.panorama(&pose);
+    for (k, pose) in poses.iter().enumerate() {
+        let mut frames = house.panorama(pose);
         visible_pixels(&frames, &mut visible);
         if let Some(n) = noise {
             n.apply_depth_noise(&mut frames);
@@ -306,7 +320,6 @@ pub async fn evaluate_house(
             .mapper()
             .integrate(&episode, (k as u32) * 10, &frames, settings)
             .await?;
-        done += 1;
     }
     let memory = mapper.mapper().objects(&episode, &[]).await?;
     let mut counts = score_objects(&memory, &info, &visible, config);
@@ -324,7 +337,7 @@ pub async fn evaluate_house(
     }
     Ok(HouseEval {
         house_id: info.house_id,
-        poses: done,
+        poses: poses.len(),
         scores: counts.scores(),
         counts,
     })

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::perception::MappingSettings;
-use tpmddn_mapping::eval::{EvalConfig, EvalCounts, evaluate_house};
+use tpmddn_mapping::eval::{EvalConfig, EvalCounts, eval_poses, evaluate_house};
 use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_simulator::SimulatorEngine;
@@ -35,11 +35,11 @@ async fn run(noisy: bool) -> EvalCounts {
     let mut total = EvalCounts::default();
     for seed in HOUSES {
         let house = SimHouse::generated(&sim, seed);
+        let poses = eval_poses(&house, None, POSES, seed);
         let e = evaluate_house(
             &house,
             &mapper,
-            POSES,
-            seed,
+            &poses,
             &settings,
             noisy.then_some(&noise),
             &config,
