@@ -108,6 +108,11 @@ pub trait Agent: Send {
     /// The next action, or `None` when the agent stops on its own (the episode ends with
     /// `StopReason::GaveUp`).
     async fn act(&mut self, sensors: &mut Sensors<'_>) -> Result<Option<Decision>, BenchError>;
+    /// Sees the sensors once more after the episode's last action (its outcome, the final
+    /// pose); the default does nothing.
+    async fn finish(&mut self, _sensors: &Sensors<'_>) -> Result<(), BenchError> {
+        Ok(())
+    }
 }
 
 /// Where the ground truth of an episode's house comes from (for the oracle and the

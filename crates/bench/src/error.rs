@@ -35,8 +35,8 @@ pub enum BenchError {
     /// A setting is out of range.
     #[error("invalid setting: {0}")]
     Settings(String),
-    /// The simulator failed.
-    #[error("simulator: {0}")]
+    /// A port (the simulator, or a service an agent calls) failed.
+    #[error("{0}")]
     Simulator(#[from] CoreError),
     /// Generating a split failed.
     #[error("generating split {split}: {message}")]

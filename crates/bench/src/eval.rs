@@ -247,6 +247,7 @@ impl Evaluator {
                 };
                 measures.update(&ctx, &event);
             }
+            agent.finish(&sensors).await?;
             Ok(())
         }
         .await;

@@ -2,9 +2,11 @@
 //!
 //! Every setting can be given as a flag or as a `TPMDDN_*` environment variable (flags win).
 
+mod bench_cmd;
 mod data_cmd;
 mod dataset_cmd;
 mod eval_cmd;
+mod health_cmd;
 mod map_cmd;
 mod plan_cmd;
 mod reason_cmd;
@@ -36,11 +38,15 @@ enum Command {
     /// Run a service as a gRPC server.
     #[command(subcommand)]
     Serve(serve_cmd::ServeCommand),
+    /// Ask a server's gRPC health service whether it is serving (exit 0 when it is).
+    Health(health_cmd::HealthArgs),
     /// The TP-MDDN dataset: generate the splits, print their statistics.
     #[command(subcommand)]
     Dataset(dataset_cmd::DatasetCommand),
     /// Evaluate a reference agent (oracle, random) on a split: STL, ISR, SR, ISPL.
     Eval(eval_cmd::EvalArgs),
+    /// The benchmark: AWMSystem, its ablations and the baselines on a split (Table 1).
+    Bench(bench_cmd::BenchArgs),
     /// Motion planning alone: plan, execute in the simulator, report reach rate and collisions.
     #[command(subcommand)]
     Plan(plan_cmd::PlanCommand),
@@ -66,8 +72,10 @@ fn main() -> std::process::ExitCode {
         Command::Scene(c) => scene_cmd::run(c),
         Command::Data(c) => data_cmd::run(c),
         Command::Serve(c) => serve_cmd::run(c),
+        Command::Health(a) => health_cmd::run(a),
         Command::Dataset(c) => dataset_cmd::run(c),
         Command::Eval(a) => eval_cmd::run(a),
+        Command::Bench(a) => bench_cmd::run(a),
         Command::Plan(c) => plan_cmd::run(c),
         Command::Map(c) => map_cmd::run(c),
         Command::Reason(c) => reason_cmd::run(c),

@@ -48,6 +48,45 @@ pub enum DetectorChoice {
     Noisy,
 }
 
+impl DetectorChoice {
+    /// The detector's name in `MappingSettings.segmenter` (empty: the engine's default, ground
+    /// truth).
+    pub(crate) fn segmenter(self) -> &'static str {
+        match self {
+            DetectorChoice::Gt => "",
+            DetectorChoice::Noisy => NOISY,
+        }
+    }
+}
+
+/// Opens (and migrates) the memory bank at `url` (`sqlite://FILE?mode=rwc`, `sqlite::memory:`,
+/// `postgres://...`).
+pub(crate) async fn open_bank(url: &str) -> anyhow::Result<Arc<SqlMemoryBank>> {
+    let bank = SqlMemoryBank::connect(url)
+        .await
+        .with_context(|| format!("opening the memory bank {}", tpmddn_memory::redact_url(url)))?;
+    Ok(Arc::new(bank))
+}
+
+/// MASMap over `bank` with the ground-truth detector and the noisy one (seeded `noise_seed`,
+/// also returned for its depth noise), `detector` being the default for requests that name
+/// none.
+pub(crate) fn mapping_engine(
+    bank: Arc<dyn MemoryBank>,
+    detector: DetectorChoice,
+    noise_seed: u64,
+) -> anyhow::Result<(MappingEngine, NoisyDetector)> {
+    let noise = NoisyDetector::new(NoiseConfig {
+        seed: noise_seed,
+        ..NoiseConfig::default()
+    });
+    let mut engine = MappingEngine::new(bank).with_detector(NOISY, Arc::new(noise));
+    if detector == DetectorChoice::Noisy {
+        engine = engine.with_default_detector(NOISY)?;
+    }
+    Ok((engine, noise))
+}
+
 /// What to map.
 #[derive(Debug, Args)]
 pub struct Common {
@@ -177,21 +216,10 @@ impl EvalMapper for Run {
 
 impl Common {
     async fn run(&self) -> anyhow::Result<Run> {
-        let bank: Arc<dyn MemoryBank> = Arc::new(
-            SqlMemoryBank::connect(&self.database)
-                .await
-                .with_context(|| format!("opening the memory bank {}", self.database))?,
-        );
-        let noise = NoisyDetector::new(NoiseConfig {
-            seed: self.noise_seed,
-            ..NoiseConfig::default()
-        });
-        let engine = MappingEngine::new(bank.clone()).with_detector(NOISY, Arc::new(noise));
+        let bank: Arc<dyn MemoryBank> = open_bank(&self.database).await?;
+        let (engine, noise) = mapping_engine(bank.clone(), self.detector, self.noise_seed)?;
         let settings = MappingSettings {
-            segmenter: match self.detector {
-                DetectorChoice::Gt => String::new(),
-                DetectorChoice::Noisy => NOISY.to_string(),
-            },
+            segmenter: self.detector.segmenter().to_string(),
             ..MappingSettings::default()
         };
         Ok(Run {

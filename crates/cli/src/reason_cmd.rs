@@ -1,5 +1,6 @@
 //! `tpmddn reason ...`: the decision modules (BreakLLM, LocateLLM, StatusMLLM) from the command
-//! line and as a gRPC server, and `tpmddn models install`: the embedded backend's model files.
+//! line (`reason serve` is an alias of `tpmddn serve decision`), and `tpmddn models install`: the
+//! embedded backend's model files.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -10,8 +11,8 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 use tpmddn_core::AgentPose;
 use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, EpisodeContext, LocateDecision, LocateLlm, LocateRequest, Reasoner,
-    ReasonerSpec, Subtask,
+    BreakLlm, BreakRequest, CallLog, EpisodeContext, LocateDecision, LocateLlm, LocateRequest,
+    Reasoner, ReasonerSpec, ResponseCache, Subtask,
 };
 use tpmddn_decision::eval::{
     all_types_memory, eval_demands, eval_instructions, parse_demands, parse_instructions,
@@ -21,8 +22,9 @@ use tpmddn_decision::knowledge::builtin_knowledge;
 use tpmddn_decision::model::missing_files;
 use tpmddn_decision::{
     DecisionService, EmbeddedBackend, EmbeddedConfig, InMemoryCallLog, InMemoryResponseCache,
-    InstallOptions, OpenAiBackend, OpenAiConfig, install_model,
+    InstallOptions, MemoryBankStore, OpenAiBackend, OpenAiConfig, install_model,
 };
+use tpmddn_memory::SqlMemoryBank;
 
 /// Which reasoner to use and how to reach it.
 #[derive(Debug, Clone, Args)]
@@ -121,14 +123,8 @@ pub enum ReasonCommand {
         #[command(flatten)]
         reasoner: ReasonerArgs,
     },
-    /// Serve BreakLlm, LocateLlm and StatusMllm over gRPC (with health and reflection).
-    Serve {
-        /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
-        #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50053")]
-        listen: String,
-        #[command(flatten)]
-        reasoner: ReasonerArgs,
-    },
+    /// Serve BreakLlm, LocateLlm and StatusMllm over gRPC: an alias of `tpmddn serve decision`.
+    Serve(crate::serve_cmd::DecisionArgs),
 }
 
 /// Model commands.
@@ -162,7 +158,7 @@ fn model_dir(arg: Option<PathBuf>) -> PathBuf {
 }
 
 /// Installs the model into `dir` when files are missing (saying so on stderr).
-fn ensure_model(dir: &std::path::Path) -> anyhow::Result<()> {
+pub(crate) fn ensure_model(dir: &std::path::Path) -> anyhow::Result<()> {
     let missing = missing_files(dir);
     if missing.is_empty() {
         return Ok(());
@@ -189,11 +185,30 @@ fn object_types() -> anyhow::Result<Vec<String>> {
         .collect())
 }
 
-/// The decision service the arguments describe, and the reasoner spec to send.
+/// The decision service the arguments describe (calls logged in memory, answers cached in
+/// memory), and the reasoner spec to send.
 fn build(args: &ReasonerArgs) -> anyhow::Result<(DecisionService, ReasonerSpec)> {
+    Ok((build_service(args, None)?, ReasonerSpec::default()))
+}
+
+/// The decision service the arguments describe. With a memory bank, calls are logged in it,
+/// answers cached in it, and requests without a context read their episode's context from it;
+/// without one, calls and answers stay in memory.
+pub(crate) fn build_service(
+    args: &ReasonerArgs,
+    bank: Option<Arc<SqlMemoryBank>>,
+) -> anyhow::Result<DecisionService> {
     let backend = args.backend.trim().to_ascii_lowercase();
     let wants_embedded = matches!(backend.as_str(), "embedded" | "heuristic") || args.fallback;
-    let log = Arc::new(InMemoryCallLog::default());
+    let store = bank.map(|b| Arc::new(MemoryBankStore::new(b)));
+    let log: Arc<dyn CallLog> = match &store {
+        Some(s) => s.clone(),
+        None => Arc::new(InMemoryCallLog::default()),
+    };
+    let cache: Arc<dyn ResponseCache> = match &store {
+        Some(s) => s.clone(),
+        None => Arc::new(InMemoryResponseCache::default()),
+    };
     let mut service: Option<DecisionService> = None;
     if wants_embedded {
         let dir = model_dir(args.model_dir.clone());
@@ -222,11 +237,7 @@ fn build(args: &ReasonerArgs) -> anyhow::Result<(DecisionService, ReasonerSpec)>
         config.max_retries = args.openai_retries;
         config.max_concurrency = args.openai_concurrency;
         config.send_images = !args.openai_no_images;
-        let openai = Arc::new(OpenAiBackend::new(
-            config,
-            Arc::new(InMemoryResponseCache::default()),
-            log,
-        )?) as Arc<dyn Reasoner>;
+        let openai = Arc::new(OpenAiBackend::new(config, cache, log)?) as Arc<dyn Reasoner>;
         let name = tpmddn_decision::openai::BACKEND_NAME;
         service = Some(match service {
             Some(s) => {
@@ -246,7 +257,10 @@ fn build(args: &ReasonerArgs) -> anyhow::Result<(DecisionService, ReasonerSpec)>
         );
     }
     let service = service.context("no backend configured")?;
-    Ok((service, ReasonerSpec::default()))
+    Ok(match store {
+        Some(s) => service.with_context_source(s),
+        None => service,
+    })
 }
 
 /// Runs a `reason` command.
@@ -406,42 +420,9 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        ReasonCommand::Serve { listen, reasoner } => {
-            let (service, _) = build(&reasoner)?;
-            runtime()?.block_on(async move {
-                let listener = tokio::net::TcpListener::bind(&listen)
-                    .await
-                    .with_context(|| format!("binding {listen}"))?;
-                let addr = listener.local_addr()?;
-                println!("decision service listening on {addr}");
-                tracing::info!(%addr, backends = ?service.backend_names(), "decision service listening");
-                tpmddn_proto::decision::serve_decision(Arc::new(service), listener, shutdown())
-                    .await?;
-                Ok(())
-            })
+        ReasonCommand::Serve(args) => {
+            crate::serve_cmd::run(crate::serve_cmd::ServeCommand::Decision(args))
         }
-    }
-}
-
-/// Resolves on Ctrl-C or SIGTERM.
-async fn shutdown() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {},
-        _ = term => {},
     }
 }
 

@@ -1,10 +1,77 @@
 //! `tpmddn serve ...`: run services as gRPC servers.
+//!
+//! Every server binds `--listen` first and prints `<service> listening on ADDR` on stdout (port
+//! 0 picks a free port: tests and scripts read the address from that line), serves gRPC health
+//! and reflection beside its services, and drains open calls on Ctrl-C or SIGTERM.
 
-use std::sync::Arc;
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use anyhow::Context;
-use clap::Subcommand;
+use clap::{Args, Subcommand};
+use tonic::service::Routes;
+use tpmddn_core::memory::MemoryBank;
 use tpmddn_simulator::SimulatorEngine;
+
+use crate::map_cmd::{DetectorChoice, mapping_engine, open_bank};
+use crate::reason_cmd::{ReasonerArgs, build_service};
+
+/// The memory bank when none is given: a SQLite file in the working directory, created if
+/// missing.
+pub const DEFAULT_DATABASE_URL: &str = "sqlite://tpmddn-memory.db?mode=rwc";
+
+/// Where a service's memory bank is.
+#[derive(Debug, Clone, Args)]
+pub struct BankArgs {
+    /// Memory bank URL: `sqlite://FILE?mode=rwc` (created if missing) or
+    /// `postgres://USER:PASSWORD@HOST:PORT/DB`.
+    #[arg(long, env = "TPMDDN_DATABASE_URL", default_value = DEFAULT_DATABASE_URL)]
+    database_url: String,
+}
+
+/// `serve mapping` arguments.
+#[derive(Debug, Args)]
+pub struct MappingArgs {
+    /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
+    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50052")]
+    listen: String,
+    #[command(flatten)]
+    bank: BankArgs,
+    /// The detector used when a request names none (`gt`: the simulator's instance
+    /// segmentation; `noisy`: the seeded noisy detector). Both are always available by name.
+    #[arg(long, env = "TPMDDN_DETECTOR", value_enum, default_value = "gt")]
+    detector: DetectorChoice,
+    /// Seed of the noisy detector.
+    #[arg(long, env = "TPMDDN_NOISE_SEED", default_value_t = 0)]
+    noise_seed: u64,
+    #[command(flatten)]
+    metrics: MetricsArgs,
+}
+
+/// `serve decision` (and `reason serve`) arguments.
+#[derive(Debug, Args)]
+pub struct DecisionArgs {
+    /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
+    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50054")]
+    listen: String,
+    #[command(flatten)]
+    bank: BankArgs,
+    #[command(flatten)]
+    reasoner: ReasonerArgs,
+    #[command(flatten)]
+    metrics: MetricsArgs,
+}
+
+/// Where to expose Prometheus metrics (any service).
+#[derive(Debug, Clone, Args)]
+pub struct MetricsArgs {
+    /// Also serve `GET /metrics` (Prometheus text: requests per service, method and gRPC code,
+    /// and their latency) over HTTP on this address (`host:port`; port 0 picks a free one,
+    /// printed on stdout as `<service> metrics listening on ADDR`). Off when unset.
+    #[arg(long, env = "TPMDDN_METRICS_LISTEN")]
+    metrics_listen: Option<String>,
+}
 
 /// Services that can be served.
 #[derive(Debug, Subcommand)]
@@ -17,6 +84,8 @@ pub enum ServeCommand {
         /// Most sessions open at once.
         #[arg(long, env = "TPMDDN_MAX_SESSIONS", default_value_t = 1024)]
         max_sessions: usize,
+        #[command(flatten)]
+        metrics: MetricsArgs,
     },
     /// The motion planner (`tpmddn.v1.Planner`: plan, correct) and the fast-tempo policy
     /// (`tpmddn.v1.Policy`: act), gRPC with health and reflection. Grids come inline in each
@@ -25,9 +94,68 @@ pub enum ServeCommand {
         /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
         #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50053")]
         listen: String,
+        #[command(flatten)]
+        metrics: MetricsArgs,
     },
+    /// MASMap (`tpmddn.v1.Mapping`: integrate panoramas, read object memory and grids) over the
+    /// memory bank, gRPC with health and reflection. Stateless between calls: replicas can share
+    /// one Postgres bank.
+    Mapping(MappingArgs),
+    /// The decision modules (`tpmddn.v1.BreakLlm`, `LocateLlm`, `StatusMllm`) over the memory
+    /// bank (call log, answer cache, episode contexts), gRPC with health and reflection.
+    Decision(DecisionArgs),
 }
 
+/// Binds `listen` and announces the bound address on stdout as `<name> listening on ADDR`.
+async fn bind(name: &str, listen: &str) -> anyhow::Result<tokio::net::TcpListener> {
+    let listener = tokio::net::TcpListener::bind(listen)
+        .await
+        .with_context(|| format!("binding {listen}"))?;
+    let addr = listener.local_addr()?;
+    println!("{name} listening on {addr}");
+    tracing::info!(%addr, "{name} listening");
+    Ok(listener)
+}
+
+/// Serves `routes` (the application services) with gRPC health (SERVING for `serving`) and
+/// reflection on `listen` until Ctrl-C or SIGTERM, plus `/metrics` when asked.
+async fn serve(
+    name: &str,
+    listen: &str,
+    metrics: &MetricsArgs,
+    routes: Routes,
+    serving: &[&str],
+) -> anyhow::Result<()> {
+    let listener = bind(name, listen).await?;
+    let routes = match &metrics.metrics_listen {
+        Some(addr) => {
+            let metrics = Arc::new(Metrics::default());
+            let http = bind(&format!("{name} metrics"), addr).await?;
+            let app = axum::Router::new()
+                .route("/metrics", axum::routing::get(metrics_page))
+                .with_state(Arc::clone(&metrics));
+            tokio::spawn(async move {
+                if let Err(e) = axum::serve(http, app)
+                    .with_graceful_shutdown(shutdown_signal())
+                    .await
+                {
+                    tracing::error!(error = %e, "metrics server failed");
+                }
+            });
+            Routes::from(
+                routes
+                    .into_axum_router()
+                    .layer(axum::middleware::from_fn_with_state(metrics, track)),
+            )
+        }
+        None => routes,
+    };
+    let (router, _health) = tpmddn_proto::server::grpc_router(routes, serving).await?;
+    tpmddn_proto::server::serve_router(router, listener, shutdown_signal()).await?;
+    Ok(())
+}
+
+/// Runs a `serve` command until Ctrl-C or SIGTERM.
 pub fn run(command: ServeCommand) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -38,41 +166,154 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
             ServeCommand::Simulator {
                 listen,
                 max_sessions,
+                metrics,
             } => {
-                let listener = tokio::net::TcpListener::bind(&listen)
-                    .await
-                    .with_context(|| format!("binding {listen}"))?;
-                let addr = listener.local_addr()?;
-                println!("simulator listening on {addr}");
-                tracing::info!(%addr, "simulator listening");
                 let engine = Arc::new(SimulatorEngine::new(
                     tpmddn_simulator::Catalogue::embedded(),
                     max_sessions,
                 ));
-                tpmddn_proto::server::serve_simulator(engine, listener, shutdown_signal()).await?;
-                Ok(())
+                let routes = Routes::new(tpmddn_proto::simulator_service(engine));
+                let names = [tpmddn_proto::SIMULATOR_SERVICE_NAME];
+                serve("simulator", &listen, &metrics, routes, &names).await
             }
-            ServeCommand::Planner { listen } => {
-                let listener = tokio::net::TcpListener::bind(&listen)
-                    .await
-                    .with_context(|| format!("binding {listen}"))?;
-                let addr = listener.local_addr()?;
-                println!("planner listening on {addr}");
-                tracing::info!(%addr, "planner listening");
-                let (router, _health) = tpmddn_proto::planner::planner_router(
-                    Arc::new(tpmddn_planner::AffordancePlanner),
-                    Arc::new(tpmddn_planner::DetectionPolicy::default()),
-                )
-                .await?;
-                tpmddn_proto::server::serve_router(router, listener, shutdown_signal()).await?;
-                Ok(())
+            ServeCommand::Planner { listen, metrics } => {
+                use tpmddn_proto::planner::{
+                    PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME, planner_service, policy_service,
+                };
+                let routes =
+                    Routes::new(planner_service(Arc::new(tpmddn_planner::AffordancePlanner)))
+                        .add_service(policy_service(Arc::new(
+                            tpmddn_planner::DetectionPolicy::default(),
+                        )));
+                let names = [PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME];
+                serve("planner", &listen, &metrics, routes, &names).await
+            }
+            ServeCommand::Mapping(args) => {
+                use tpmddn_proto::mapping::{MAPPING_SERVICE_NAME, mapping_service};
+                let bank: Arc<dyn MemoryBank> = open_bank(&args.bank.database_url).await?;
+                let (engine, _noise) = mapping_engine(bank, args.detector, args.noise_seed)?;
+                let routes = Routes::new(mapping_service(Arc::new(engine)));
+                let names = [MAPPING_SERVICE_NAME];
+                serve("mapping", &args.listen, &args.metrics, routes, &names).await
+            }
+            ServeCommand::Decision(args) => {
+                use tpmddn_proto::decision::{
+                    BREAK_LLM_SERVICE_NAME, LOCATE_LLM_SERVICE_NAME, STATUS_MLLM_SERVICE_NAME,
+                    break_llm_service, locate_llm_service, status_mllm_service,
+                };
+                let bank = open_bank(&args.bank.database_url).await?;
+                // Loading the model takes a while (and may install it): keep it off the runtime.
+                let reasoner = args.reasoner.clone();
+                let service =
+                    tokio::task::spawn_blocking(move || build_service(&reasoner, Some(bank)))
+                        .await
+                        .context("building the decision service")??;
+                tracing::info!(backends = ?service.backend_names(), "decision backends");
+                let service = Arc::new(service);
+                let routes = Routes::new(break_llm_service(Arc::clone(&service)))
+                    .add_service(locate_llm_service(Arc::clone(&service)))
+                    .add_service(status_mllm_service(service));
+                let names = [
+                    BREAK_LLM_SERVICE_NAME,
+                    LOCATE_LLM_SERVICE_NAME,
+                    STATUS_MLLM_SERVICE_NAME,
+                ];
+                serve("decision", &args.listen, &args.metrics, routes, &names).await
             }
         }
     })
 }
 
+/// A call's labels: (service, method, gRPC code).
+type CallKey = (String, String, String);
+
+/// Request counts and latency sums (seconds) per [`CallKey`].
+#[derive(Debug, Default)]
+struct Metrics {
+    calls: Mutex<BTreeMap<CallKey, (u64, f64)>>,
+}
+
+impl Metrics {
+    /// Records one call of `path` (`/package.Service/Method`) that ended with `code`.
+    fn record(&self, path: &str, code: &str, seconds: f64) {
+        let mut parts = path.trim_start_matches('/').splitn(2, '/');
+        let service = parts.next().unwrap_or_default().to_string();
+        let method = parts.next().unwrap_or_default().to_string();
+        if let Ok(mut calls) = self.calls.lock() {
+            let entry = calls
+                .entry((service, method, code.to_string()))
+                .or_insert((0, 0.0));
+            entry.0 += 1;
+            entry.1 += seconds;
+        }
+    }
+
+    /// The Prometheus text exposition of the counters.
+    fn render(&self) -> String {
+        let calls = self.calls.lock().map(|c| c.clone()).unwrap_or_default();
+        let mut out = String::new();
+        out.push_str(
+            "# HELP tpmddn_grpc_requests_total gRPC requests handled, by service, method and code.\n",
+        );
+        out.push_str("# TYPE tpmddn_grpc_requests_total counter\n");
+        for ((service, method, code), (n, _)) in &calls {
+            out.push_str(&format!(
+                "tpmddn_grpc_requests_total{{service=\"{service}\",method=\"{method}\",code=\"{code}\"}} {n}\n"
+            ));
+        }
+        out.push_str(
+            "# HELP tpmddn_grpc_request_seconds_total Time to the response headers, summed, by service, method and code.\n",
+        );
+        out.push_str("# TYPE tpmddn_grpc_request_seconds_total counter\n");
+        for ((service, method, code), (_, seconds)) in &calls {
+            out.push_str(&format!(
+                "tpmddn_grpc_request_seconds_total{{service=\"{service}\",method=\"{method}\",code=\"{code}\"}} {seconds}\n"
+            ));
+        }
+        out
+    }
+}
+
+/// `GET /metrics`.
+async fn metrics_page(
+    axum::extract::State(metrics): axum::extract::State<Arc<Metrics>>,
+) -> impl axum::response::IntoResponse {
+    (
+        [(
+            axum::http::header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
+        metrics.render(),
+    )
+}
+
+/// The layer counting each gRPC call. The code is the response header's `grpc-status` (a
+/// handler's error arrives trailers-only, in the headers), else OK (a stream that fails after
+/// its headers counts as OK).
+async fn track(
+    axum::extract::State(metrics): axum::extract::State<Arc<Metrics>>,
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    let path = request.uri().path().to_string();
+    let started = Instant::now();
+    let response = next.run(request).await;
+    let code = response
+        .headers()
+        .get("grpc-status")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<i32>().ok())
+        .unwrap_or(0);
+    metrics.record(
+        &path,
+        &format!("{:?}", tonic::Code::from(code)),
+        started.elapsed().as_secs_f64(),
+    );
+    response
+}
+
 /// Resolves on Ctrl-C or SIGTERM.
-async fn shutdown_signal() {
+pub(crate) async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };

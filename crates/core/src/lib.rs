@@ -17,6 +17,7 @@ pub mod perception;
 pub mod planning;
 pub mod ports;
 pub mod pose;
+pub mod runs;
 pub mod scene;
 
 pub use action::{Action, ActionFeedback};

@@ -1,7 +1,9 @@
 //! The TP-MDDN memory banks over sqlx: SQLite (a file in WAL mode, the default) or Postgres,
 //! chosen by a database URL. This is the only crate of the workspace that writes SQL.
 //!
-//! [`SqlMemoryBank`] implements every memory-bank port of [`tpmddn_core::memory`]. Both
+//! [`SqlMemoryBank`] implements every memory-bank port of [`tpmddn_core::memory`] and the run
+//! store of the episodes API ([`tpmddn_core::runs::RunStore`], tables `runs` and
+//! `run_episodes`). Both
 //! backends run through sqlx's runtime-generic `Any` driver with the same SQL text (`$n`
 //! placeholders, `ON CONFLICT`, `RETURNING` are common to both); only the schema differs per
 //! dialect ([`migrations`]). Migrations are embedded and applied on open.
@@ -14,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod migrations;
+mod runs;
 
 use std::str::FromStr;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -235,7 +238,7 @@ fn sqlite_url(url: &str) -> Result<(String, bool), MemoryError> {
 // Errors and conversions.
 
 /// The domain error of a database failure during `what`.
-fn db(what: &str) -> impl FnOnce(sqlx::Error) -> CoreError + '_ {
+pub(crate) fn db(what: &str) -> impl FnOnce(sqlx::Error) -> CoreError + '_ {
     move |e| {
         let kind = match &e {
             sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed | sqlx::Error::Io(_) => {
@@ -250,13 +253,13 @@ fn db(what: &str) -> impl FnOnce(sqlx::Error) -> CoreError + '_ {
 }
 
 /// A stored value out of its domain range (a corrupt row).
-fn corrupt(what: &str, value: impl std::fmt::Display) -> CoreError {
+pub(crate) fn corrupt(what: &str, value: impl std::fmt::Display) -> CoreError {
     CoreError::internal(format!(
         "memory bank: stored {what} {value} is out of range"
     ))
 }
 
-fn get_u32(row: &AnyRow, col: &str) -> Result<u32, sqlx::Error> {
+pub(crate) fn get_u32(row: &AnyRow, col: &str) -> Result<u32, sqlx::Error> {
     let v: i64 = row.try_get(col)?;
     u32::try_from(v).map_err(|e| sqlx::Error::Decode(format!("{col} = {v}: {e}").into()))
 }
@@ -272,7 +275,7 @@ fn to_i64(what: &str, v: u64) -> Result<i64, CoreError> {
         .map_err(|_| CoreError::invalid_argument(format!("{what} {v} is too large to store")))
 }
 
-fn now_ms() -> i64 {
+pub(crate) fn now_ms() -> i64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map(|d| d.as_millis() as i64)

@@ -24,18 +24,32 @@ pub enum Dialect {
 type Embedded = (i64, &'static str, &'static str);
 
 /// SQLite migrations, by version.
-pub const SQLITE: &[Embedded] = &[(
-    1,
-    "memory banks",
-    include_str!("../../../migrations/sqlite/0001_memory_banks.sql"),
-)];
+pub const SQLITE: &[Embedded] = &[
+    (
+        1,
+        "memory banks",
+        include_str!("../../../migrations/sqlite/0001_memory_banks.sql"),
+    ),
+    (
+        2,
+        "runs",
+        include_str!("../../../migrations/sqlite/0002_runs.sql"),
+    ),
+];
 
 /// Postgres migrations, by version.
-pub const POSTGRES: &[Embedded] = &[(
-    1,
-    "memory banks",
-    include_str!("../../../migrations/postgres/0001_memory_banks.sql"),
-)];
+pub const POSTGRES: &[Embedded] = &[
+    (
+        1,
+        "memory banks",
+        include_str!("../../../migrations/postgres/0001_memory_banks.sql"),
+    ),
+    (
+        2,
+        "runs",
+        include_str!("../../../migrations/postgres/0002_runs.sql"),
+    ),
+];
 
 /// The migrator for `dialect`: every embedded migration of that dialect, each in its own
 /// transaction, with sqlx's bookkeeping table `_sqlx_migrations` (and, on Postgres, an advisory

@@ -76,16 +76,28 @@ impl Method {
     /// One line on what the method is, for listings and reports.
     pub const fn description(self) -> &'static str {
         match self {
-            Method::Awm => "AWMSystem: BreakLLM, MASMap, LocateLLM, affordance A*, Adaptive Error Corrector, fast policy, StatusMLLM",
-            Method::DdnLike => "DDN-like stand-in: the fast policy alone over the whole instruction's candidate types",
-            Method::InstructNavLike => "InstructNav-like stand-in: panorama, MASMap, LocateLLM and a new A* plan every step; no corrector, no StatusMLLM",
-            Method::MoDdnLike => "MO-DDN-like stand-in: MASMap and the fast policy, nearest candidate object, no LocateLLM",
+            Method::Awm => {
+                "AWMSystem: BreakLLM, MASMap, LocateLLM, affordance A*, Adaptive Error Corrector, fast policy, StatusMLLM"
+            }
+            Method::DdnLike => {
+                "DDN-like stand-in: the fast policy alone over the whole instruction's candidate types"
+            }
+            Method::InstructNavLike => {
+                "InstructNav-like stand-in: panorama, MASMap, LocateLLM and a new A* plan every step; no corrector, no StatusMLLM"
+            }
+            Method::MoDdnLike => {
+                "MO-DDN-like stand-in: MASMap and the fast policy, nearest candidate object, no LocateLLM"
+            }
             Method::Random => "random actions (reference)",
-            Method::Oracle => "ground-truth shortest paths (reference, reads the scene's ground truth)",
+            Method::Oracle => {
+                "ground-truth shortest paths (reference, reads the scene's ground truth)"
+            }
             Method::AwmNoBlock => "AWMSystem ablation: BlockCorrect off",
             Method::AwmNoBeyond => "AWMSystem ablation: BeyondCorrect off",
             Method::AwmNoStatus => "AWMSystem ablation: StatusMLLM off",
-            Method::AwmNoisy => "AWMSystem with the seeded noisy detector instead of the ground-truth detector",
+            Method::AwmNoisy => {
+                "AWMSystem with the seeded noisy detector instead of the ground-truth detector"
+            }
         }
     }
 

@@ -301,7 +301,18 @@ pub fn top_down_map(
     grid: Option<&NavGrid>,
     agent: Option<(&AgentPose, f64)>,
 ) -> Canvas {
-    let view = TopDownView::of(scene, 60.0);
+    top_down_map_at(scene, grid, agent, 60.0)
+}
+
+/// [`top_down_map`] at `scale` pixels per metre (labels keep their size); draw over it with
+/// `TopDownView::of(scene, scale)`.
+pub fn top_down_map_at(
+    scene: &Scene,
+    grid: Option<&NavGrid>,
+    agent: Option<(&AgentPose, f64)>,
+    scale: f64,
+) -> Canvas {
+    let view = TopDownView::of(scene, scale);
     let (w, h) = view.size();
     let mut canvas = Canvas::new(w, h, [250, 250, 250]);
     for room in &scene.rooms {

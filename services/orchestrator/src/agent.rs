@@ -1,0 +1,1254 @@
+//! AWMSystem's dual-tempo episode loop (paper §4.1), over the ports only, and the baselines
+//! that are variations of it.
+//!
+//! One [`TempoAgent`] drives an episode through the evaluator's [`Sensors`] (frames, pose and
+//! each action's feedback: what a robot has) and the services behind [`Services`]:
+//!
+//! * BreakLLM once: the instruction becomes subtasks, status all false (kept in the memory
+//!   bank).
+//! * **Slow tempo**, when no plan is under way, a waypoint is reached (every `n_waypoint` move
+//!   steps) or a plan fails: a panorama (free, not a step) is integrated by MASMap; LocateLLM
+//!   picks the next target object and its (x, z) from object memory and target memory, or
+//!   "explore" with a direction; the planner computes the affordance map and A* on MASMap's
+//!   grids and the actions to the next waypoints. A failed action goes to the Adaptive Error
+//!   Corrector, which replans (BlockCorrect, BeyondCorrect) or reports a loop.
+//! * **Fast tempo**, once the plan to an object is spent or the agent is within ε_dis of it:
+//!   the specialist policy acts on the current frame; when it says Done, StatusMLLM judges from
+//!   the frame which subtask was completed and updates the status.
+//! * The feedback of every target (Success, Obstructed, Out-of-Bounds or another failure) is
+//!   recorded in target memory, so LocateLLM avoids a target that failed `n_tolerance` times.
+//!
+//! [`Variant`] switches parts off to make the ablations and the baselines (see
+//! [`crate::method::Method`]). Everything here talks to ports, so the same code runs in one
+//! process or against gRPC services.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use async_trait::async_trait;
+use nalgebra::Point3;
+use tokio::sync::mpsc::UnboundedSender;
+use tpmddn_bench::agents::{Agent, AgentTask, Decision, Sensors};
+use tpmddn_bench::error::BenchError;
+use tpmddn_core::decision::{
+    BreakRequest, EXPLORE_TARGET, EpisodeContext, LocateDecision, LocateRequest, Reasoner,
+    ReasonerSpec, ReasonerUsage, StatusRequest, Subtask, loop_exclusions,
+};
+use tpmddn_core::memory::{
+    MemoryBank, NewEpisode, ObjectMemoryEntry, SubtaskRecord, TargetFeedback, TargetMemoryEntry,
+    TrajectoryStep,
+};
+use tpmddn_core::perception::{GridLayer, Mapper, MappingSettings};
+use tpmddn_core::planning::{
+    ActRequest, CorrectOutcome, CorrectRequest, Correction, FailureEvent, GridCell, PlanOutcome,
+    PlanRequest, PlanTarget, Planner, PlannerSettings, PlanningGrid, Policy,
+};
+use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError, ErrorKind, Frame};
+
+use crate::executor::{EpisodeEvent, StatusJudgement, StepRecord, Tempo};
+
+/// The services an agent talks to, behind their ports (in process or gRPC clients).
+#[derive(Clone)]
+pub struct Services {
+    /// MASMap.
+    pub mapper: Arc<dyn Mapper>,
+    /// BreakLLM, LocateLLM and StatusMLLM.
+    pub reasoner: Arc<dyn Reasoner>,
+    /// Affordance map, A*, waypoints, the Adaptive Error Corrector.
+    pub planner: Arc<dyn Planner>,
+    /// The fast-tempo specialist policy.
+    pub policy: Arc<dyn Policy>,
+    /// The memory bank the episode's state lives in (shared with the mapper and the reasoner).
+    pub bank: Arc<dyn MemoryBank>,
+}
+
+/// Which parts of AWMSystem run: AWMSystem itself, its ablations and the baselines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variant {
+    /// AWMSystem (ablations switch the corrector parts in the planner settings, StatusMLLM
+    /// with `status_mllm`, the detector with the mapping segmenter).
+    Awm,
+    /// The reasoner every step: panorama, MASMap, LocateLLM and a new plan each step, its first
+    /// action taken; no corrector, no fast policy, no StatusMLLM (a stand-in for InstructNav).
+    InstructNavLike,
+    /// MASMap and the fast policy without LocateLLM: the nearest remembered object of a pending
+    /// subtask's candidate types, else the nearest frontier (a stand-in for MO-DDN).
+    MoDdnLike,
+    /// The fast policy alone over the instruction's candidate types: no map, no planner, no
+    /// StatusMLLM (a stand-in for DDN).
+    DdnLike,
+}
+
+/// Settings of a [`TempoAgent`]: every constant the paper names, with its values by default.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentSettings {
+    /// The parts that run.
+    pub variant: Variant,
+    /// τ_obs, n_waypoint, n_block and the corrector switches.
+    pub planner: PlannerSettings,
+    /// MASMap's settings (the segmenter among them).
+    pub mapping: MappingSettings,
+    /// The reasoner backend for the three decision modules.
+    pub reasoner: ReasonerSpec,
+    /// n_tolerance: consecutive failures of a target before LocateLLM avoids it (2).
+    pub n_tolerance: u32,
+    /// Whether StatusMLLM judges each Done (off: the pursued subtask is declared done).
+    pub status_mllm: bool,
+    /// The fast tempo takes over within this planar distance of the target object, metres
+    /// (ε_dis, 1.5).
+    pub fast_radius_m: f64,
+    /// Most fast-tempo actions spent on one target before it is given up (8).
+    pub fast_max_steps: u32,
+    /// The fast policy's name; empty: the service's default.
+    pub policy: String,
+    /// Prefix of the memory-bank episode ids (a run id), so runs never collide.
+    pub episode_prefix: String,
+    /// Seed of the fast policy's exploration.
+    pub seed: u64,
+    /// Unseen cells within this distance of a place the agent stood are planned through,
+    /// metres: a level camera 1.5 m up with a 90° field of view sees the floor only from
+    /// 1.5 m away (1.5).
+    pub blind_radius_m: f64,
+}
+
+impl Default for AgentSettings {
+    fn default() -> Self {
+        AgentSettings {
+            variant: Variant::Awm,
+            planner: PlannerSettings::default(),
+            mapping: MappingSettings::default(),
+            reasoner: ReasonerSpec::default(),
+            n_tolerance: tpmddn_core::decision::N_TOLERANCE,
+            status_mllm: true,
+            fast_radius_m: 1.5,
+            fast_max_steps: 8,
+            policy: String::new(),
+            episode_prefix: String::new(),
+            seed: 0,
+            blind_radius_m: 1.5,
+        }
+    }
+}
+
+/// The target being pursued.
+#[derive(Debug, Clone, PartialEq)]
+struct Target {
+    subtask_index: u32,
+    object_class: String,
+    object_id: Option<u64>,
+    position: [f64; 2],
+    bbox: Option<[f64; 4]>,
+    explore: bool,
+    /// Whether the slow tempo already turned the agent to face it.
+    faced: bool,
+}
+
+impl Target {
+    /// The rotations that turn an agent at `pose` to face the target (`rotate_step_deg` each),
+    /// empty when it is within half a step of facing it.
+    fn facing_turns(&self, pose: AgentPose, rotate_step_deg: f64) -> Vec<Action> {
+        let (dx, dz) = (self.position[0] - pose.x, self.position[1] - pose.z);
+        if dx.hypot(dz) < 0.3 {
+            return Vec::new();
+        }
+        let want = dx.atan2(dz).to_degrees();
+        let diff = (want - pose.yaw_deg + 540.0).rem_euclid(360.0) - 180.0;
+        let n = (diff / rotate_step_deg).round() as i64;
+        let turn = if n > 0 {
+            Action::RotateRight
+        } else {
+            Action::RotateLeft
+        };
+        vec![turn; n.unsigned_abs() as usize]
+    }
+
+    fn plan_target(&self) -> PlanTarget {
+        PlanTarget {
+            position: self.position,
+            object_bbox: self.bbox,
+            object_class: if self.explore {
+                EXPLORE_TARGET.to_string()
+            } else {
+                self.object_class.clone()
+            },
+        }
+    }
+}
+
+/// What the agent is doing.
+#[derive(Debug, Clone, PartialEq)]
+enum Mode {
+    /// Nothing under way: the next act starts a slow tempo.
+    Idle,
+    /// Following a plan: the actions left, and how many to take before the next slow tempo.
+    Slow {
+        actions: Vec<Action>,
+        cursor: usize,
+        until_replan: usize,
+    },
+    /// The specialist policy, with the actions it spent so far.
+    Fast { spent: u32 },
+}
+
+/// Counters of one episode, for reports.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TempoStats {
+    /// Slow-tempo rounds (panorama, map, locate, plan).
+    pub slow_rounds: u32,
+    /// Actions chosen by the planner.
+    pub slow_actions: u32,
+    /// Actions chosen by the fast policy.
+    pub fast_actions: u32,
+    /// Corrector calls.
+    pub corrections: u32,
+    /// Seconds spent in slow-tempo rounds.
+    pub slow_s: f64,
+    /// Seconds spent choosing fast-tempo actions.
+    pub fast_s: f64,
+}
+
+/// AWMSystem's dual-tempo agent (and, by [`Variant`], the baselines built from its parts).
+pub struct TempoAgent {
+    name: String,
+    services: Services,
+    settings: AgentSettings,
+    events: Option<UnboundedSender<EpisodeEvent>>,
+    // Episode state.
+    episode_key: String,
+    dataset_episode: String,
+    repeat: u32,
+    instruction: String,
+    max_steps: u32,
+    subtasks: Vec<Subtask>,
+    status: Vec<bool>,
+    targets: Vec<TargetMemoryEntry>,
+    objects: Vec<ObjectMemoryEntry>,
+    grid: Option<PlanningGrid>,
+    failures: Vec<FailureEvent>,
+    target: Option<Target>,
+    mode: Mode,
+    last_choice: Option<(Action, Tempo, u32)>,
+    steps: Vec<StepRecord>,
+    judgements: Vec<StatusJudgement>,
+    usage: ReasonerUsage,
+    stats: TempoStats,
+    ddn_types: Vec<String>,
+    done_spots: Vec<[f64; 2]>,
+    start: Option<AgentPose>,
+}
+
+fn err(e: CoreError) -> BenchError {
+    BenchError::from(e)
+}
+
+impl TempoAgent {
+    /// An agent named `name` (for reports) over `services` with `settings`.
+    pub fn new(name: impl Into<String>, services: Services, settings: AgentSettings) -> Self {
+        TempoAgent {
+            name: name.into(),
+            services,
+            settings,
+            events: None,
+            episode_key: String::new(),
+            dataset_episode: String::new(),
+            repeat: 0,
+            instruction: String::new(),
+            max_steps: 0,
+            subtasks: Vec::new(),
+            status: Vec::new(),
+            targets: Vec::new(),
+            objects: Vec::new(),
+            grid: None,
+            failures: Vec::new(),
+            target: None,
+            mode: Mode::Idle,
+            last_choice: None,
+            steps: Vec::new(),
+            judgements: Vec::new(),
+            usage: ReasonerUsage::default(),
+            stats: TempoStats::default(),
+            ddn_types: Vec::new(),
+            done_spots: Vec::new(),
+            start: None,
+        }
+    }
+
+    /// Sends progress events of the following episodes to `events`.
+    pub fn set_events(&mut self, events: Option<UnboundedSender<EpisodeEvent>>) {
+        self.events = events;
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &AgentSettings {
+        &self.settings
+    }
+
+    /// The memory-bank episode id of the current episode.
+    pub fn episode_key(&self) -> &str {
+        &self.episode_key
+    }
+
+    /// BreakLLM's subtasks of the current episode.
+    pub fn subtasks(&self) -> &[Subtask] {
+        &self.subtasks
+    }
+
+    /// The steps seen so far (the last action's outcome is only seen at the next act; the
+    /// runner completes the trajectory from the evaluator's record).
+    pub fn steps(&self) -> &[StepRecord] {
+        &self.steps
+    }
+
+    /// The StatusMLLM judgements of the current episode.
+    pub fn judgements(&self) -> &[StatusJudgement] {
+        &self.judgements
+    }
+
+    /// The target memory of the current episode.
+    pub fn targets(&self) -> &[TargetMemoryEntry] {
+        &self.targets
+    }
+
+    /// Reasoner calls and tokens of the current episode.
+    pub fn usage(&self) -> &ReasonerUsage {
+        &self.usage
+    }
+
+    /// Tempo counters of the current episode.
+    pub fn stats(&self) -> &TempoStats {
+        &self.stats
+    }
+
+    /// The tempo and subtask of the last action chosen (for completing the trajectory).
+    pub fn last_choice(&self) -> Option<(Action, Tempo, u32)> {
+        self.last_choice
+    }
+
+    fn emit(&self, event: EpisodeEvent) {
+        if let Some(tx) = &self.events {
+            let _ = tx.send(event);
+        }
+    }
+
+    fn context(&self, pose: AgentPose, step: u32) -> EpisodeContext {
+        EpisodeContext {
+            instruction: self.instruction.clone(),
+            subtasks: self.subtasks.clone(),
+            status: self.status.clone(),
+            target_memory: self.targets.clone(),
+            object_memory: self.objects.clone(),
+            pose: Some(pose),
+            step,
+            max_steps: self.max_steps,
+        }
+    }
+
+    fn pending(&self) -> Vec<u32> {
+        self.status
+            .iter()
+            .enumerate()
+            .filter(|(_, d)| !**d)
+            .map(|(i, _)| i as u32)
+            .collect()
+    }
+
+    async fn record_target(
+        &mut self,
+        target: &Target,
+        feedback: TargetFeedback,
+        step: u32,
+    ) -> Result<(), BenchError> {
+        let entry = TargetMemoryEntry {
+            target_object: if target.explore {
+                EXPLORE_TARGET.to_string()
+            } else {
+                target.object_class.clone()
+            },
+            object_id: target.object_id,
+            position_xz: target.position,
+            feedback,
+            subtask_index: target.subtask_index,
+            step,
+        };
+        self.services
+            .bank
+            .record_target(&self.episode_key, entry.clone())
+            .await
+            .map_err(err)?;
+        self.targets.push(entry);
+        Ok(())
+    }
+
+    /// Ends the current target with `feedback` and goes idle.
+    async fn end_target(&mut self, feedback: TargetFeedback, step: u32) -> Result<(), BenchError> {
+        if let Some(t) = self.target.take() {
+            self.record_target(&t, feedback, step).await?;
+        }
+        self.mode = Mode::Idle;
+        Ok(())
+    }
+
+    async fn set_done(&mut self, index: u32, step: u32) -> Result<(), BenchError> {
+        if let Some(s) = self.status.get_mut(index as usize) {
+            *s = true;
+            self.services
+                .bank
+                .set_subtask_status(&self.episode_key, index, true, step)
+                .await
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// Integrates a panorama, refreshes object memory and the planning grid.
+    async fn perceive(&mut self, sensors: &mut Sensors<'_>) -> Result<(), BenchError> {
+        let frames = sensors.panorama().await?;
+        self.services
+            .mapper
+            .integrate(
+                &self.episode_key,
+                sensors.steps,
+                &frames,
+                &self.settings.mapping,
+            )
+            .await
+            .map_err(err)?;
+        self.objects = self
+            .services
+            .mapper
+            .objects(&self.episode_key, &[])
+            .await
+            .map_err(err)?;
+        let grids = self
+            .services
+            .mapper
+            .grids(
+                &self.episode_key,
+                &[GridLayer::Navigable, GridLayer::Obstacle],
+            )
+            .await
+            .map_err(err)?;
+        let mut grid = tpmddn_planner::planning_grid_from_mapped(&grids).map_err(err)?;
+        if let Some(g) = grid.as_mut() {
+            // The floor round the places the agent stood is below its camera's view: unseen
+            // but not an obstacle as far as the agent knows (the corrector handles surprises).
+            let mut stood: Vec<[f64; 2]> = vec![[sensors.pose.x, sensors.pose.z]];
+            stood.extend(self.steps.iter().map(|s| [s.pose.x, s.pose.z]));
+            if let Some(start) = self.start {
+                stood.push([start.x, start.z]);
+            }
+            fill_unknown_near(g, &stood, self.settings.blind_radius_m);
+            // What earlier failures revealed stays marked (the corrector's marks).
+            for f in &self.failures {
+                tpmddn_planner::corrector::mark_failure(
+                    g,
+                    &f.pose,
+                    f.action,
+                    f.feedback,
+                    &self.settings.planner,
+                );
+            }
+        }
+        self.grid = grid;
+        Ok(())
+    }
+
+    /// LocateLLM (or, for the MO-DDN-like baseline, the nearest candidate) picks a target.
+    async fn choose_target(
+        &mut self,
+        pose: AgentPose,
+        step: u32,
+    ) -> Result<Option<Target>, BenchError> {
+        let pending = self.pending();
+        if pending.is_empty() {
+            return Ok(None);
+        }
+        if self.settings.variant == Variant::MoDdnLike {
+            return Ok(Some(self.nearest_candidate(pose, &pending)));
+        }
+        let request = LocateRequest {
+            episode_id: self.episode_key.clone(),
+            reasoner: self.settings.reasoner.clone(),
+            context: Some(self.context(pose, step)),
+            do_not_select: Vec::new(),
+        };
+        let answer = match self.services.reasoner.locate(request).await {
+            Ok(a) => a,
+            Err(e) if e.kind == ErrorKind::FailedPrecondition => return Ok(None),
+            Err(e) => return Err(err(e)),
+        };
+        self.usage.add(&answer.usage);
+        let subtask_index = answer.subtask_index;
+        Ok(Some(match answer.decision {
+            LocateDecision::Target(t) => {
+                let bbox = t.object_id.and_then(|id| {
+                    self.objects
+                        .iter()
+                        .find(|o| o.object_id == id)
+                        .map(|o| o.bbox_xz)
+                });
+                Target {
+                    subtask_index,
+                    object_class: t.object_class,
+                    object_id: t.object_id,
+                    position: t.position,
+                    bbox,
+                    explore: false,
+                    faced: false,
+                }
+            }
+            LocateDecision::Explore(e) => {
+                let position = self
+                    .grid
+                    .as_ref()
+                    .and_then(|g| explore_goal(g, pose, e.yaw_deg, &self.targets))
+                    .or(e.position)
+                    .unwrap_or_else(|| {
+                        let yaw = e.yaw_deg.to_radians();
+                        [pose.x + 2.0 * yaw.sin(), pose.z + 2.0 * yaw.cos()]
+                    });
+                Target {
+                    subtask_index,
+                    object_class: EXPLORE_TARGET.to_string(),
+                    object_id: None,
+                    position,
+                    bbox: None,
+                    explore: true,
+                    faced: false,
+                }
+            }
+        }))
+    }
+
+    /// The nearest remembered object of a pending subtask's candidate types that has not
+    /// failed n_tolerance times; else the best frontier (MO-DDN-like).
+    fn nearest_candidate(&self, pose: AgentPose, pending: &[u32]) -> Target {
+        let excluded = loop_exclusions(&self.targets, self.settings.n_tolerance);
+        let mut best: Option<(f64, Target)> = None;
+        for &k in pending {
+            let Some(sub) = self.subtasks.get(k as usize) else {
+                continue;
+            };
+            for o in &self.objects {
+                if !sub
+                    .candidate_types
+                    .iter()
+                    .any(|t| t.eq_ignore_ascii_case(&o.object_class))
+                {
+                    continue;
+                }
+                if excluded
+                    .iter()
+                    .any(|e| e.excludes(&o.object_class, Some(o.object_id), o.center_xz))
+                {
+                    continue;
+                }
+                let d = (o.center_xz[0] - pose.x).hypot(o.center_xz[1] - pose.z);
+                if best.as_ref().is_none_or(|(bd, _)| d < *bd) {
+                    best = Some((
+                        d,
+                        Target {
+                            subtask_index: k,
+                            object_class: o.object_class.clone(),
+                            object_id: Some(o.object_id),
+                            position: o.center_xz,
+                            bbox: Some(o.bbox_xz),
+                            explore: false,
+                            faced: false,
+                        },
+                    ));
+                }
+            }
+        }
+        if let Some((_, t)) = best {
+            return t;
+        }
+        let position = self
+            .grid
+            .as_ref()
+            .and_then(|g| explore_goal(g, pose, pose.yaw_deg, &self.targets))
+            .unwrap_or_else(|| {
+                let yaw = pose.yaw_deg.to_radians();
+                [pose.x + 2.0 * yaw.sin(), pose.z + 2.0 * yaw.cos()]
+            });
+        Target {
+            subtask_index: pending[0],
+            object_class: EXPLORE_TARGET.to_string(),
+            object_id: None,
+            position,
+            bbox: None,
+            explore: true,
+            faced: false,
+        }
+    }
+
+    /// Hands over to the fast tempo, after turning to face the target (slow-tempo turns).
+    fn approach(&mut self, pose: AgentPose) {
+        let turns = match self.target.as_mut() {
+            Some(t) if !t.faced => {
+                t.faced = true;
+                t.facing_turns(pose, self.settings.planner.rotate_step_deg)
+            }
+            _ => Vec::new(),
+        };
+        self.mode = if turns.is_empty() {
+            Mode::Fast { spent: 0 }
+        } else {
+            let n = turns.len();
+            Mode::Slow {
+                actions: turns,
+                cursor: 0,
+                until_replan: n,
+            }
+        };
+    }
+
+    /// One slow-tempo round: perceive, choose a target, plan. Returns the next decision, or
+    /// `None` when the agent has nothing left to do.
+    async fn slow_round(
+        &mut self,
+        sensors: &mut Sensors<'_>,
+    ) -> Result<Option<Decision>, BenchError> {
+        let started = Instant::now();
+        self.stats.slow_rounds += 1;
+        self.perceive(sensors).await?;
+        let pose = sensors.pose;
+        let step = sensors.steps;
+        let mut decision = None;
+        for _attempt in 0..3 {
+            let Some(target) = self.choose_target(pose, step).await? else {
+                self.stats.slow_s += started.elapsed().as_secs_f64();
+                return Ok(None);
+            };
+            let near = target.plan_target().distance_xz(pose.x, pose.z);
+            tracing::debug!(
+                episode = %self.episode_key,
+                step,
+                subtask = target.subtask_index,
+                class = %target.object_class,
+                x = target.position[0],
+                z = target.position[1],
+                distance_m = near,
+                "slow tempo target"
+            );
+            let fast_allowed = !matches!(self.settings.variant, Variant::InstructNavLike);
+            if !target.explore && fast_allowed && near <= self.settings.fast_radius_m {
+                self.target = Some(target);
+                self.approach(pose);
+                break;
+            }
+            let Some(grid) = self.grid.clone() else {
+                self.target = Some(target);
+                self.end_target(TargetFeedback::OtherFailure("no map yet".into()), step)
+                    .await?;
+                continue;
+            };
+            let request = PlanRequest {
+                episode_id: self.episode_key.clone(),
+                start: pose,
+                target: target.plan_target(),
+                settings: self.settings.planner,
+                grid: Some(grid),
+                include_affordance: false,
+            };
+            let outcome = self.services.planner.plan(request).await.map_err(err)?;
+            self.target = Some(target.clone());
+            match outcome {
+                PlanOutcome::Plan(plan) if !plan.actions.is_empty() => {
+                    let until_replan = match self.settings.variant {
+                        Variant::InstructNavLike => 1,
+                        _ => plan
+                            .waypoint_action_ends
+                            .first()
+                            .map_or(plan.actions.len(), |&e| (e as usize).max(1)),
+                    };
+                    self.mode = Mode::Slow {
+                        actions: plan.actions,
+                        cursor: 0,
+                        until_replan,
+                    };
+                    break;
+                }
+                PlanOutcome::Plan(_) => {
+                    // Already at the goal.
+                    if target.explore {
+                        self.end_target(TargetFeedback::Success, step).await?;
+                        continue;
+                    }
+                    if fast_allowed {
+                        self.approach(pose);
+                    } else {
+                        decision = Some(self.declare_done(step).await?);
+                    }
+                    break;
+                }
+                PlanOutcome::NoPath(n) => {
+                    let why = format!("no path: {:?}: {}", n.reason, n.detail);
+                    self.end_target(TargetFeedback::OtherFailure(why), step)
+                        .await?;
+                }
+            }
+        }
+        self.stats.slow_s += started.elapsed().as_secs_f64();
+        if decision.is_some() {
+            return Ok(decision);
+        }
+        if matches!(self.mode, Mode::Idle) {
+            // Nothing plannable: look around from another heading.
+            return Ok(Some(self.choose(Action::RotateRight, Tempo::Slow)));
+        }
+        // A plan or the fast tempo is under way: the caller takes its next action.
+        Ok(None)
+    }
+
+    /// Declares the pursued subtask done without StatusMLLM.
+    async fn declare_done(&mut self, step: u32) -> Result<Decision, BenchError> {
+        if let Some(t) = self.target.clone() {
+            self.set_done(t.subtask_index, step).await?;
+        }
+        if let Some(spot) = self.target.as_ref().map(|t| t.position) {
+            self.done_spots.push(spot);
+        }
+        self.end_target(TargetFeedback::Success, step).await?;
+        Ok(self.choose(Action::Done, Tempo::Fast))
+    }
+
+    fn choose(&mut self, action: Action, tempo: Tempo) -> Decision {
+        let subtask = self.target.as_ref().map_or(0, |t| t.subtask_index);
+        self.last_choice = Some((action, tempo, subtask));
+        match tempo {
+            Tempo::Fast => self.stats.fast_actions += 1,
+            _ => self.stats.slow_actions += 1,
+        }
+        // The evaluator credits every pending subtask a Done satisfies (the agent does not
+        // name one): the same rule for every method, reference agents included.
+        Decision::act(action)
+    }
+
+    /// One fast-tempo step: the policy's action, and StatusMLLM on Done.
+    async fn fast_step(
+        &mut self,
+        sensors: &mut Sensors<'_>,
+        spent: u32,
+    ) -> Result<Option<Decision>, BenchError> {
+        let started = Instant::now();
+        let step = sensors.steps;
+        if spent >= self.settings.fast_max_steps {
+            self.end_target(
+                TargetFeedback::OtherFailure(
+                    "the fast policy did not finish near the target".into(),
+                ),
+                step,
+            )
+            .await?;
+            self.stats.fast_s += started.elapsed().as_secs_f64();
+            return Ok(None);
+        }
+        let frame = sensors.observe().await?;
+        let Some(target) = self.target.clone() else {
+            self.mode = Mode::Idle;
+            return Ok(None);
+        };
+        let mut candidates = vec![target.object_class.clone()];
+        if let Some(sub) = self.subtasks.get(target.subtask_index as usize) {
+            for t in &sub.candidate_types {
+                if !candidates.iter().any(|c| c.eq_ignore_ascii_case(t)) {
+                    candidates.push(t.clone());
+                }
+            }
+        }
+        let text = self
+            .subtasks
+            .get(target.subtask_index as usize)
+            .map(|s| s.text.clone())
+            .unwrap_or_default();
+        let answer = self
+            .services
+            .policy
+            .act(ActRequest {
+                episode_id: self.episode_key.clone(),
+                frame: frame.clone(),
+                subtask_text: text,
+                candidate_types: candidates,
+                step,
+                policy: self.settings.policy.clone(),
+                seed: Some(self.settings.seed),
+            })
+            .await
+            .map_err(err)?;
+        self.stats.fast_s += started.elapsed().as_secs_f64();
+        // The agent's own map may already place it within ε_dis of the target, in view.
+        let arrived = self.arrived(sensors.pose, &target)
+            && visible_types_within(&frame, self.settings.fast_radius_m)
+                .iter()
+                .any(|t| t.eq_ignore_ascii_case(&target.object_class));
+        if answer.action != Action::Done && !arrived {
+            self.mode = Mode::Fast { spent: spent + 1 };
+            return Ok(Some(self.choose(answer.action, Tempo::Fast)));
+        }
+        if !self.settings.status_mllm {
+            return Ok(Some(self.declare_done(step).await?));
+        }
+        // The navigation to the target succeeded; StatusMLLM judges whether it completes a
+        // subtask (a reached target that does not stays in memory, so it is not chosen again
+        // for that subtask).
+        if let Some(t) = self.target.take() {
+            self.record_target(&t, TargetFeedback::Success, step)
+                .await?;
+        }
+        self.mode = Mode::Idle;
+        let request = StatusRequest {
+            episode_id: self.episode_key.clone(),
+            reasoner: self.settings.reasoner.clone(),
+            context: Some(self.context(sensors.pose, step)),
+            frame,
+        };
+        let judged = self
+            .services
+            .reasoner
+            .update_status(request)
+            .await
+            .map_err(err)?;
+        self.usage.add(&judged.usage);
+        let judgement = StatusJudgement {
+            step,
+            completed_subtask: judged.completed_subtask,
+            reason: judged.reason.clone(),
+            status: judged.status.clone(),
+        };
+        self.judgements.push(judgement.clone());
+        self.emit(EpisodeEvent::Status {
+            episode_id: self.dataset_episode.clone(),
+            repeat: self.repeat,
+            judgement,
+        });
+        match judged.completed_subtask {
+            Some(k) if self.status.get(k as usize) == Some(&false) => {
+                self.set_done(k, step).await?;
+                Ok(Some(self.choose(Action::Done, Tempo::Fast)))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// Whether the target's remembered floor box is within ε_dis (less a 0.15 m margin) of
+    /// `pose` and within the camera's horizontal field of view (the caller also checks that its
+    /// class is in view).
+    fn arrived(&self, pose: AgentPose, target: &Target) -> bool {
+        if target.explore || target.bbox.is_none() {
+            return false;
+        }
+        let d = target.plan_target().distance_xz(pose.x, pose.z);
+        if d > self.settings.fast_radius_m - 0.15 {
+            return false;
+        }
+        let turns = target.facing_turns(pose, self.settings.planner.rotate_step_deg);
+        turns.len() <= 1
+    }
+
+    /// Handles the outcome of the previous action (trajectory, corrector).
+    async fn observe_outcome(&mut self, sensors: &Sensors<'_>) -> Result<(), BenchError> {
+        let (Some(last), Some((action, tempo, subtask))) = (&sensors.last, self.last_choice) else {
+            return Ok(());
+        };
+        let record = StepRecord {
+            step: sensors.steps,
+            action,
+            feedback: last.feedback,
+            pose: sensors.pose,
+            tempo,
+            subtask_index: subtask,
+        };
+        if self.steps.last().is_some_and(|s| s.step == record.step) {
+            return Ok(());
+        }
+        self.steps.push(record);
+        self.services
+            .bank
+            .record_step(
+                &self.episode_key,
+                TrajectoryStep {
+                    step: record.step,
+                    action,
+                    feedback: last.feedback,
+                    pose: sensors.pose,
+                },
+            )
+            .await
+            .map_err(err)?;
+        self.emit(EpisodeEvent::Step {
+            episode_id: self.dataset_episode.clone(),
+            repeat: self.repeat,
+            step: record,
+        });
+        if last.feedback == ActionFeedback::Success || tempo != Tempo::Slow {
+            return Ok(());
+        }
+        let Mode::Slow { .. } = self.mode else {
+            return Ok(());
+        };
+        let Some(target) = self.target.clone() else {
+            return Ok(());
+        };
+        let failure = FailureEvent {
+            pose: sensors.pose,
+            action,
+            feedback: last.feedback,
+            step: sensors.steps,
+        };
+        let Some(grid) = self.grid.as_mut() else {
+            return Ok(());
+        };
+        let before = grid.clone();
+        if self.settings.planner.block_correct || self.settings.planner.beyond_correct {
+            tpmddn_planner::corrector::mark_failure(
+                grid,
+                &failure.pose,
+                failure.action,
+                failure.feedback,
+                &self.settings.planner,
+            );
+        }
+        let request = CorrectRequest {
+            episode_id: self.episode_key.clone(),
+            pose: sensors.pose,
+            failed_action: action,
+            feedback: last.feedback,
+            target: target.plan_target(),
+            settings: self.settings.planner,
+            history: self.failures.clone(),
+            grid: Some(before),
+        };
+        self.failures.push(failure);
+        if matches!(self.settings.variant, Variant::InstructNavLike) {
+            // No corrector: the next step replans anyway.
+            return Ok(());
+        }
+        self.stats.corrections += 1;
+        let response = self.services.planner.correct(request).await.map_err(err)?;
+        match (response.correction, response.outcome) {
+            (Correction::Disabled, _) | (_, None) => {}
+            (_, Some(CorrectOutcome::Plan(plan))) if !plan.actions.is_empty() => {
+                let n_block = plan
+                    .waypoint_action_ends
+                    .get(self.settings.planner.block_segment_waypoints as usize)
+                    .or(plan.waypoint_action_ends.last())
+                    .map_or(plan.actions.len(), |&e| (e as usize).max(1));
+                self.mode = Mode::Slow {
+                    actions: plan.actions,
+                    cursor: 0,
+                    until_replan: n_block,
+                };
+            }
+            (_, Some(CorrectOutcome::Plan(_))) => {
+                self.mode = Mode::Idle;
+            }
+            (_, Some(CorrectOutcome::Loop(l))) => {
+                let feedback = TargetFeedback::from(last.feedback);
+                tracing::debug!(episode = %self.episode_key, "loop: {}", l.detail);
+                self.end_target(feedback, sensors.steps).await?;
+            }
+            (_, Some(CorrectOutcome::NoPath(n))) => {
+                let _ = n;
+                self.end_target(TargetFeedback::from(last.feedback), sensors.steps)
+                    .await?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The DDN-like baseline's step: the policy over the instruction's candidate types.
+    async fn ddn_step(
+        &mut self,
+        sensors: &mut Sensors<'_>,
+    ) -> Result<Option<Decision>, BenchError> {
+        let started = Instant::now();
+        let frame = sensors.observe().await?;
+        let answer = self
+            .services
+            .policy
+            .act(ActRequest {
+                episode_id: self.episode_key.clone(),
+                frame: frame.clone(),
+                subtask_text: self.instruction.clone(),
+                candidate_types: self.ddn_types.clone(),
+                step: sensors.steps,
+                policy: self.settings.policy.clone(),
+                seed: Some(self.settings.seed),
+            })
+            .await
+            .map_err(err)?;
+        self.stats.fast_s += started.elapsed().as_secs_f64();
+        if answer.action == Action::Done {
+            // Move on from what was just reached: its types are no longer sought.
+            let near = visible_types_within(&frame, self.settings.fast_radius_m);
+            self.ddn_types
+                .retain(|t| !near.iter().any(|n| n.eq_ignore_ascii_case(t)));
+        }
+        Ok(Some(self.choose(answer.action, Tempo::Fast)))
+    }
+}
+
+#[async_trait]
+impl Agent for TempoAgent {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    async fn reset(&mut self, task: &AgentTask<'_>) -> Result<(), BenchError> {
+        self.dataset_episode = task.episode.episode_id.clone();
+        self.repeat = task.repeat;
+        self.episode_key = format!(
+            "{}{}#{}",
+            self.settings.episode_prefix, task.episode.episode_id, task.repeat
+        );
+        self.instruction = task.instruction.to_string();
+        self.max_steps = task.max_steps;
+        self.start = Some(task.start_pose);
+        self.targets.clear();
+        self.objects.clear();
+        self.grid = None;
+        self.failures.clear();
+        self.target = None;
+        self.mode = Mode::Idle;
+        self.last_choice = None;
+        self.steps.clear();
+        self.judgements.clear();
+        self.usage = ReasonerUsage::default();
+        self.stats = TempoStats::default();
+        self.done_spots.clear();
+        let bank = &self.services.bank;
+        // A leftover of an interrupted earlier attempt of the same episode is replaced.
+        match bank.delete_episode(&self.episode_key).await {
+            Ok(()) => {}
+            Err(e) if e.kind == ErrorKind::NotFound => {}
+            Err(e) => return Err(err(e)),
+        }
+        bank.create_episode(NewEpisode {
+            episode_id: self.episode_key.clone(),
+            house_id: task.episode.house.house_id.clone(),
+            instruction: self.instruction.clone(),
+        })
+        .await
+        .map_err(err)?;
+        let decomposition = self
+            .services
+            .reasoner
+            .decompose(BreakRequest {
+                episode_id: self.episode_key.clone(),
+                instruction: self.instruction.clone(),
+                reasoner: self.settings.reasoner.clone(),
+            })
+            .await
+            .map_err(err)?;
+        self.usage.add(&decomposition.usage);
+        self.subtasks = decomposition.subtasks;
+        self.status = vec![false; self.subtasks.len()];
+        bank.set_subtasks(
+            &self.episode_key,
+            self.subtasks
+                .iter()
+                .map(|s| SubtaskRecord {
+                    index: s.index,
+                    text: s.text.clone(),
+                    requirement: s.requirement.clone(),
+                    preference: s.preference.clone(),
+                    candidate_types: s.candidate_types.clone(),
+                    done: false,
+                    status_step: None,
+                })
+                .collect(),
+        )
+        .await
+        .map_err(err)?;
+        self.ddn_types.clear();
+        for s in &self.subtasks {
+            for t in &s.candidate_types {
+                if !self.ddn_types.iter().any(|d| d.eq_ignore_ascii_case(t)) {
+                    self.ddn_types.push(t.clone());
+                }
+            }
+        }
+        self.emit(EpisodeEvent::Started {
+            episode_id: self.dataset_episode.clone(),
+            repeat: self.repeat,
+            subtasks: self.subtasks.clone(),
+        });
+        Ok(())
+    }
+
+    async fn finish(&mut self, sensors: &Sensors<'_>) -> Result<(), BenchError> {
+        self.observe_outcome(sensors).await
+    }
+
+    async fn act(&mut self, sensors: &mut Sensors<'_>) -> Result<Option<Decision>, BenchError> {
+        self.observe_outcome(sensors).await?;
+        if self.settings.variant == Variant::DdnLike {
+            return self.ddn_step(sensors).await;
+        }
+        // A few internal transitions (slow -> fast -> slow) may happen before an action.
+        for _ in 0..6 {
+            if self.pending().is_empty() {
+                return Ok(None);
+            }
+            match self.mode.clone() {
+                Mode::Slow {
+                    actions,
+                    cursor,
+                    until_replan,
+                } => {
+                    if cursor < actions.len() && until_replan > 0 {
+                        let action = actions[cursor];
+                        self.mode = Mode::Slow {
+                            actions,
+                            cursor: cursor + 1,
+                            until_replan: until_replan - 1,
+                        };
+                        return Ok(Some(self.choose(action, Tempo::Slow)));
+                    }
+                    if cursor >= actions.len() {
+                        // The plan is spent: at an object the fast tempo takes over.
+                        match self.target.clone() {
+                            Some(t) if t.explore => {
+                                self.end_target(TargetFeedback::Success, sensors.steps)
+                                    .await?;
+                            }
+                            Some(_) if self.settings.variant == Variant::InstructNavLike => {
+                                return Ok(Some(self.declare_done(sensors.steps).await?));
+                            }
+                            Some(_) => {
+                                self.approach(sensors.pose);
+                                continue;
+                            }
+                            None => self.mode = Mode::Idle,
+                        }
+                    }
+                    // A waypoint is reached: a new slow-tempo round.
+                    match self.slow_round(sensors).await? {
+                        Some(d) => return Ok(Some(d)),
+                        None if self.pending().is_empty() => return Ok(None),
+                        None => continue,
+                    }
+                }
+                Mode::Fast { spent } => match self.fast_step(sensors, spent).await? {
+                    Some(d) => return Ok(Some(d)),
+                    None => continue,
+                },
+                Mode::Idle => match self.slow_round(sensors).await? {
+                    Some(d) => return Ok(Some(d)),
+                    None if self.pending().is_empty() || self.target.is_none() => {
+                        if self.pending().is_empty() {
+                            return Ok(None);
+                        }
+                        continue;
+                    }
+                    None => continue,
+                },
+            }
+        }
+        // Undecided after several transitions: look around.
+        Ok(Some(self.choose(Action::RotateRight, Tempo::Slow)))
+    }
+}
+
+/// Marks the unknown cells of `grid` within `radius_m` of any point of `stood` (x, z) as
+/// navigable; obstacles stay.
+pub fn fill_unknown_near(grid: &mut PlanningGrid, stood: &[[f64; 2]], radius_m: f64) {
+    let g = grid.geometry;
+    let reach = (radius_m / g.cell_m).ceil() as i64;
+    let mut seen_cells = std::collections::HashSet::new();
+    for p in stood {
+        let Some((c0, r0)) = g.cell_of(p[0], p[1]) else {
+            continue;
+        };
+        if !seen_cells.insert((c0, r0)) {
+            continue;
+        }
+        for dr in -reach..=reach {
+            for dc in -reach..=reach {
+                let (c, r) = (c0 as i64 + dc, r0 as i64 + dr);
+                if c < 0 || r < 0 || c >= g.cols as i64 || r >= g.rows as i64 {
+                    continue;
+                }
+                let (c, r) = (c as usize, r as usize);
+                let q = g.center_of(c, r);
+                if (q[0] - p[0]).hypot(q[1] - p[1]) <= radius_m
+                    && grid.get(c, r) == GridCell::Unknown
+                {
+                    grid.set(c, r, GridCell::Navigable);
+                }
+            }
+        }
+    }
+}
+
+/// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
+/// from `pose`: aligned with the heading, 1–8 m away, away from earlier exploration targets.
+/// World (x, z), metres; `None` when the grid has no frontier.
+pub fn explore_goal(
+    grid: &PlanningGrid,
+    pose: AgentPose,
+    yaw_deg: f64,
+    targets: &[TargetMemoryEntry],
+) -> Option<[f64; 2]> {
+    let g = grid.geometry;
+    let yaw = yaw_deg.to_radians();
+    let dir = [yaw.sin(), yaw.cos()];
+    let mut best: Option<(f64, [f64; 2])> = None;
+    for r in 1..g.rows.saturating_sub(1) {
+        for c in 1..g.cols.saturating_sub(1) {
+            if grid.get(c, r) != GridCell::Navigable {
+                continue;
+            }
+            let frontier = [(c - 1, r), (c + 1, r), (c, r - 1), (c, r + 1)]
+                .iter()
+                .any(|&(cc, rr)| grid.get(cc, rr) == GridCell::Unknown);
+            if !frontier {
+                continue;
+            }
+            let p = g.center_of(c, r);
+            let (dx, dz) = (p[0] - pose.x, p[1] - pose.z);
+            let d = dx.hypot(dz);
+            if !(1.0..=8.0).contains(&d) {
+                continue;
+            }
+            let align = (dx * dir[0] + dz * dir[1]) / d;
+            let visited = targets
+                .iter()
+                .filter(|t| t.target_object == EXPLORE_TARGET)
+                .any(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]) < 1.0);
+            let score = align * 2.0 - 0.1 * d - if visited { 5.0 } else { 0.0 };
+            if best.as_ref().is_none_or(|(s, _)| score > *s) {
+                best = Some((score, p));
+            }
+        }
+    }
+    best.map(|(_, p)| p)
+}
+
+/// The object types of `frame`'s segmentation with a visible point within `max_m` metres
+/// (planar) of the agent.
+pub fn visible_types_within(frame: &Frame, max_m: f64) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    let pose = frame.agent_pose;
+    let w = frame.width as usize;
+    for (i, (&d, &id)) in frame.depth_m.iter().zip(&frame.instance).enumerate() {
+        if id == 0 || d <= 0.0 {
+            continue;
+        }
+        let Some(t) = frame.instance_types.get(&id) else {
+            continue;
+        };
+        if out.contains(t) {
+            continue;
+        }
+        let cam = frame
+            .intrinsics
+            .unproject((i % w) as u32, (i / w) as u32, f64::from(d));
+        let p = frame.world_from_camera * Point3::new(cam[0], cam[1], cam[2]);
+        if (p.x - pose.x).hypot(p.z - pose.z) <= max_m {
+            out.push(t.clone());
+        }
+    }
+    out
+}

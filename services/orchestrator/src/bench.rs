@@ -1,0 +1,244 @@
+//! `tpmddn bench`: runs methods on the same episodes and reports the paper's Table 1 (STL,
+//! ISR, SR, ISPL) with the cost columns (wall time, reasoner calls and tokens per episode).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+use tpmddn_bench::record::Metrics;
+use tpmddn_core::CoreError;
+
+use crate::executor::{EpisodeRun, RunExecutor, RunSpec};
+use crate::method::Method;
+use crate::runner::{EpisodeOutcome, Executor};
+
+/// One row of the report: a method's measures and costs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MethodReport {
+    /// The method's name.
+    pub name: String,
+    /// What it is.
+    pub description: String,
+    /// Episodes run.
+    pub episodes: u32,
+    /// Episodes that ended in an error.
+    pub errors: u32,
+    /// Success rate, percent.
+    pub sr: f64,
+    /// Independent success rate, percent.
+    pub isr: f64,
+    /// ISPL, percent.
+    pub ispl: f64,
+    /// Successful trajectory length, steps (`None`: no episode succeeded).
+    pub stl: Option<f64>,
+    /// Mean steps an episode.
+    pub mean_steps: f64,
+    /// Wall time an episode, seconds (each episode's own time; episodes run concurrently).
+    pub seconds_per_episode: f64,
+    /// Reasoner calls an episode (BreakLLM, LocateLLM, StatusMLLM together).
+    pub reasoner_calls_per_episode: f64,
+    /// Reasoner tokens an episode (prompt + completion; 0 for the embedded reasoner, which
+    /// counts none).
+    pub reasoner_tokens_per_episode: f64,
+    /// Slow-tempo rounds an episode.
+    pub slow_rounds_per_episode: f64,
+    /// Share of the agent's thinking time spent in the slow tempo (0 for reference agents).
+    pub slow_time_share: f64,
+    /// Wall time of the whole method over all episodes, seconds.
+    pub total_s: f64,
+}
+
+/// A finished benchmark.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchReport {
+    /// The split.
+    pub split: String,
+    /// Episodes a method.
+    pub episodes: u32,
+    /// Episodes run at once.
+    pub concurrency: usize,
+    /// The rows, in the order run.
+    pub methods: Vec<MethodReport>,
+}
+
+/// Runs `spec` (its method replaced by each of `methods`) with `concurrency` episodes at once;
+/// `on_episode(method, done, total)` sees progress and `keep` every episode run.
+pub async fn run_bench(
+    executor: Arc<Executor>,
+    spec: &RunSpec,
+    methods: &[Method],
+    concurrency: usize,
+    on_episode: &(dyn Fn(Method, usize, usize) + Send + Sync),
+    keep: &mut (dyn FnMut(Method, &EpisodeRun) + Send),
+) -> Result<BenchReport, CoreError> {
+    let mut specs = Vec::new();
+    let mut ids: Option<Vec<String>> = None;
+    for &m in methods {
+        let mut s = spec.clone();
+        s.method = m;
+        // Checked before anything runs.
+        let resolved = executor.resolve(&s).await?;
+        ids.get_or_insert(resolved);
+        specs.push(s);
+    }
+    let ids = Arc::new(ids.unwrap_or_default());
+    let split = match &spec.selection {
+        crate::executor::EpisodeSelection::Dataset { split, .. } => split.clone(),
+        crate::executor::EpisodeSelection::Custom(_) => "custom".into(),
+    };
+    let mut rows = Vec::new();
+    for s in specs {
+        let started = Instant::now();
+        let outcomes =
+            run_method(executor.clone(), &s, ids.clone(), concurrency, on_episode).await?;
+        let total_s = started.elapsed().as_secs_f64();
+        for o in &outcomes {
+            keep(s.method, &o.run);
+        }
+        rows.push(method_report(s.method, &outcomes, total_s));
+    }
+    Ok(BenchReport {
+        split,
+        episodes: ids.len() as u32,
+        concurrency,
+        methods: rows,
+    })
+}
+
+async fn run_method(
+    executor: Arc<Executor>,
+    spec: &RunSpec,
+    ids: Arc<Vec<String>>,
+    concurrency: usize,
+    on_episode: &(dyn Fn(Method, usize, usize) + Send + Sync),
+) -> Result<Vec<EpisodeOutcome>, CoreError> {
+    let next = Arc::new(AtomicUsize::new(0));
+    let repeats = spec.repeats.max(1) as usize;
+    let total = ids.len() * repeats;
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    let mut workers = tokio::task::JoinSet::new();
+    for _ in 0..concurrency.max(1) {
+        let (executor, spec, ids, next, tx) = (
+            executor.clone(),
+            spec.clone(),
+            ids.clone(),
+            next.clone(),
+            tx.clone(),
+        );
+        workers.spawn(async move {
+            loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= total {
+                    break;
+                }
+                let (episode, repeat) = (i % ids.len(), (i / ids.len()) as u32);
+                let out = executor.run_one(&spec, &ids[episode], repeat, None).await;
+                if tx.send((i, out)).is_err() {
+                    break;
+                }
+            }
+        });
+    }
+    drop(tx);
+    let mut results: BTreeMap<usize, EpisodeOutcome> = BTreeMap::new();
+    let mut first_error = None;
+    while let Some((i, out)) = rx.recv().await {
+        match out {
+            Ok(o) => {
+                results.insert(i, o);
+            }
+            Err(e) => {
+                tracing::error!(episode = %ids[i % ids.len()], "episode could not run: {e}");
+                first_error.get_or_insert(e);
+            }
+        }
+        on_episode(spec.method, results.len(), total);
+    }
+    while workers.join_next().await.is_some() {}
+    if results.is_empty()
+        && let Some(e) = first_error
+    {
+        return Err(e);
+    }
+    Ok(results.into_values().collect())
+}
+
+fn method_report(method: Method, outcomes: &[EpisodeOutcome], total_s: f64) -> MethodReport {
+    let records: Vec<_> = outcomes.iter().map(|o| o.run.record.clone()).collect();
+    let m = Metrics::from_records(&records);
+    let n = outcomes.len().max(1) as f64;
+    let calls: u64 = outcomes.iter().map(|o| u64::from(o.run.usage.calls)).sum();
+    let tokens: u64 = outcomes
+        .iter()
+        .map(|o| o.run.usage.prompt_tokens + o.run.usage.completion_tokens)
+        .sum();
+    let slow_rounds: u32 = outcomes.iter().map(|o| o.stats.slow_rounds).sum();
+    let slow_s: f64 = outcomes.iter().map(|o| o.stats.slow_s).sum();
+    let fast_s: f64 = outcomes.iter().map(|o| o.stats.fast_s).sum();
+    MethodReport {
+        name: method.name().to_string(),
+        description: method.description().to_string(),
+        episodes: m.episodes + m.errors,
+        errors: m.errors,
+        sr: m.sr * 100.0,
+        isr: m.isr * 100.0,
+        ispl: m.ispl * 100.0,
+        stl: m.stl,
+        mean_steps: m.mean_steps,
+        seconds_per_episode: records.iter().map(|r| r.wall_time_s).sum::<f64>() / n,
+        reasoner_calls_per_episode: calls as f64 / n,
+        reasoner_tokens_per_episode: tokens as f64 / n,
+        slow_rounds_per_episode: f64::from(slow_rounds) / n,
+        slow_time_share: if slow_s + fast_s > 0.0 {
+            slow_s / (slow_s + fast_s)
+        } else {
+            0.0
+        },
+        total_s,
+    }
+}
+
+/// The report as a Markdown table (the paper's Table 1 columns, then the costs).
+pub fn markdown(report: &BenchReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# TP-MDDN benchmark: split `{}`, {} episodes a method\n",
+        report.split, report.episodes
+    );
+    let _ = writeln!(
+        s,
+        "| Method | STL | ISR (%) | SR (%) | ISPL (%) | s / episode | reasoner calls / episode | tokens / episode | errors |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for m in &report.methods {
+        let stl = m.stl.map_or("–".to_string(), |v| format!("{v:.2}"));
+        let _ = writeln!(
+            s,
+            "| `{}` | {stl} | {:.2} | {:.2} | {:.2} | {:.3} | {:.1} | {:.0} | {} |",
+            m.name,
+            m.isr,
+            m.sr,
+            m.ispl,
+            m.seconds_per_episode,
+            m.reasoner_calls_per_episode,
+            m.reasoner_tokens_per_episode,
+            m.errors
+        );
+    }
+    let _ = writeln!(s);
+    for m in &report.methods {
+        let _ = writeln!(s, "- `{}`: {}", m.name, m.description);
+    }
+    let _ = writeln!(
+        s,
+        "\nMASMap uses the ground-truth detector (the simulator's instance segmentation) in every \
+         row except `awm-noisy`; the fast policy reads the same segmentation. `oracle` reads the \
+         scene's ground truth and is a reference, not an agent. {} episodes ran at once.",
+        report.concurrency
+    );
+    s
+}

@@ -1,0 +1,307 @@
+//! AWMSystem through both wirings: every service in process, and every service as a real gRPC
+//! server on 127.0.0.1:0 with the orchestrator talking to gRPC clients. The same episodes give
+//! the same records both ways; the in-process run keeps its state in the memory bank.
+//!
+//! Needs the embedded reasoner's model files (`tpmddn models install`, which `.ci/run` runs);
+//! without them the tests say so and skip, except under CI where that is a failure.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use tokio::net::TcpListener;
+use tpmddn_bench::Split;
+use tpmddn_bench::episode::Dataset;
+use tpmddn_core::ErrorKind;
+use tpmddn_core::decision::{CallLog, Reasoner};
+use tpmddn_core::memory::MemoryBank;
+use tpmddn_core::ports::Simulator;
+use tpmddn_decision::{
+    DecisionService, EmbeddedBackend, EmbeddedConfig, MemoryBankStore, ModelFiles,
+};
+use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
+use tpmddn_memory::SqlMemoryBank;
+use tpmddn_orchestrator::Method;
+use tpmddn_orchestrator::agent::Services;
+use tpmddn_orchestrator::executor::{EpisodeSelection, RunExecutor, RunSpec, Tempo};
+use tpmddn_orchestrator::runner::Executor;
+use tpmddn_orchestrator::wiring::{LocalConfig, local_services};
+use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
+use tpmddn_proto::decision::{DecisionClient, decision_router};
+use tpmddn_proto::mapping::{MappingClient, mapping_router};
+use tpmddn_proto::planner::{PlannerClient, PolicyClient, planner_router};
+use tpmddn_proto::server::{serve_router, simulator_router};
+use tpmddn_proto::simulator::SimulatorClient;
+use tpmddn_simulator::{Catalogue, SimulatorEngine};
+
+const EPISODES: usize = 4;
+
+fn model_dir() -> Option<PathBuf> {
+    let dir = tpmddn_decision::default_model_dir();
+    match ModelFiles::in_dir(&dir) {
+        Ok(_) => Some(dir),
+        Err(e) if std::env::var_os("CI").is_some() => {
+            panic!("CI must install the embedding model (tpmddn models install): {e}")
+        }
+        Err(e) => {
+            eprintln!("SKIPPED: the embedding model is not installed ({e})");
+            None
+        }
+    }
+}
+
+fn val_dataset() -> Arc<Dataset> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/tpmddn-v1/val.jsonl");
+    let split =
+        Split::load(&path, Catalogue::embedded().object_types()).expect("the val split loads");
+    Arc::new(Dataset::new([split]))
+}
+
+fn sqlite_url(dir: &tempfile::TempDir, name: &str) -> String {
+    format!("sqlite://{}?mode=rwc", dir.path().join(name).display())
+}
+
+async fn serve(router: tonic::transport::server::Router) -> String {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    tokio::spawn(async move {
+        let _ = serve_router(router, listener, std::future::pending()).await;
+    });
+    format!("http://{addr}")
+}
+
+fn spec(method: Method) -> RunSpec {
+    let mut s = RunSpec::split("val", method);
+    s.selection = EpisodeSelection::Dataset {
+        split: "val".into(),
+        episode_ids: Vec::new(),
+        limit: EPISODES as u32,
+    };
+    s
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn awm_runs_in_process_with_its_state_in_the_memory_bank() {
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let services = local_services(&LocalConfig {
+        database_url: sqlite_url(&dir, "memory.db"),
+        model_dir,
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start");
+    let bank = services.bank.clone();
+    let engine = Arc::new(SimulatorEngine::default());
+    let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "t/");
+    let awm = spec(Method::Awm);
+    let ids = executor.resolve(&awm).await.expect("resolves");
+    assert_eq!(ids.len(), EPISODES);
+    let mut awm_found = 0;
+    let mut random_found = 0;
+    for id in &ids {
+        let out = executor.run_one(&awm, id, 0, None).await.expect("runs");
+        let run = &out.run;
+        let rec = &run.record;
+        assert!(rec.error.is_none(), "{id}: {:?}", rec.error);
+        assert!(rec.steps <= rec.max_steps);
+        // The trajectory is complete and numbered, and agrees with the evaluator's actions.
+        assert_eq!(run.steps.len() as u32, rec.steps, "{id}");
+        for (i, s) in run.steps.iter().enumerate() {
+            assert_eq!(s.step, i as u32 + 1);
+            assert_eq!(s.action, rec.actions[i]);
+            assert_ne!(s.tempo, Tempo::Unspecified);
+        }
+        // BreakLLM's subtasks, the target memory and the trajectory are in the memory bank.
+        let key = format!("t/awm/{id}#0");
+        let subtasks = bank.subtasks(&key).await.expect("subtasks stored");
+        assert_eq!(subtasks.len(), run.subtasks.len());
+        assert!(!subtasks.is_empty());
+        let targets = bank.targets(&key).await.expect("targets stored");
+        assert_eq!(targets, run.targets);
+        let steps = bank.trajectory(&key).await.expect("trajectory stored");
+        assert_eq!(steps.len(), run.steps.len());
+        assert!(!bank.objects(&key, &[]).await.expect("objects").is_empty());
+        // Reasoner calls were made and logged.
+        assert!(run.usage.calls >= 2);
+        assert!(!bank.reasoner_calls(&key).await.expect("calls").is_empty());
+        awm_found += rec.subtasks.iter().filter(|s| s.found).count();
+        let random = executor
+            .run_one(&spec(Method::Random), id, 0, None)
+            .await
+            .expect("random runs");
+        random_found += random
+            .run
+            .record
+            .subtasks
+            .iter()
+            .filter(|s| s.found)
+            .count();
+        assert_eq!(random.run.steps.len() as u32, random.run.record.steps);
+    }
+    assert!(
+        awm_found >= 2 * random_found + 2,
+        "AWMSystem found {awm_found} subtasks, random {random_found}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_runs_are_refused_before_anything_runs() {
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let services = local_services(&LocalConfig {
+        database_url: sqlite_url(&dir, "memory.db"),
+        model_dir,
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start");
+    let engine = Arc::new(SimulatorEngine::default());
+    let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "t/");
+    let mut s = spec(Method::Awm);
+    s.selection = EpisodeSelection::Dataset {
+        split: "nope".into(),
+        episode_ids: Vec::new(),
+        limit: 0,
+    };
+    let e = executor.resolve(&s).await.expect_err("unknown split");
+    assert_eq!(e.kind, ErrorKind::InvalidArgument);
+    assert!(e.message.contains("nope"));
+    s.selection = EpisodeSelection::Dataset {
+        split: "val".into(),
+        episode_ids: vec!["val-9999".into()],
+        limit: 0,
+    };
+    assert_eq!(
+        executor
+            .resolve(&s)
+            .await
+            .expect_err("unknown episode")
+            .kind,
+        ErrorKind::NotFound
+    );
+    let mut s = spec(Method::Awm);
+    s.segmenter = "yolo".into();
+    assert_eq!(
+        executor.resolve(&s).await.expect_err("segmenter").kind,
+        ErrorKind::InvalidArgument
+    );
+    let mut s = spec(Method::Awm);
+    s.repeats = 0;
+    assert_eq!(
+        executor.resolve(&s).await.expect_err("repeats").kind,
+        ErrorKind::InvalidArgument
+    );
+}
+
+/// Every service as a gRPC server on port 0 over one SQLite memory bank; the orchestrator's
+/// agents talk to gRPC clients. The records equal the in-process run's.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_wiring_gives_the_in_process_results() {
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let dataset = val_dataset();
+    let houses = Arc::new(SimulatorEngine::default());
+
+    // In process.
+    let local = local_services(&LocalConfig {
+        database_url: sqlite_url(&dir, "local.db"),
+        model_dir: model_dir.clone(),
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start");
+    let in_process = Executor::new(dataset.clone(), houses.clone(), houses.clone(), local, "a/");
+
+    // Over gRPC: the simulator, mapping, decision and planner servers, one shared bank file.
+    let url = sqlite_url(&dir, "shared.db");
+    let sim_addr = serve(
+        simulator_router(Arc::new(SimulatorEngine::default()))
+            .await
+            .expect("simulator router")
+            .0,
+    )
+    .await;
+    let mapping_bank: Arc<dyn MemoryBank> =
+        Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
+    let noise = NoisyDetector::new(NoiseConfig::default());
+    let mapper = Arc::new(MappingEngine::new(mapping_bank).with_detector(NOISY, Arc::new(noise)));
+    let map_addr = serve(mapping_router(mapper).await.expect("mapping router").0).await;
+    let decision_bank: Arc<dyn MemoryBank> =
+        Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
+    let log: Arc<dyn CallLog> = Arc::new(MemoryBankStore::new(decision_bank));
+    let embedded = EmbeddedBackend::load(
+        EmbeddedConfig {
+            model_dir,
+            ..EmbeddedConfig::default()
+        },
+        log,
+    )
+    .expect("the embedded reasoner loads");
+    let decision = Arc::new(DecisionService::new(
+        tpmddn_decision::embedded::BACKEND_NAME,
+        Arc::new(embedded),
+    ));
+    let dec_addr = serve(decision_router(decision).await.expect("decision router").0).await;
+    let plan_addr = serve(
+        planner_router(
+            Arc::new(AffordancePlanner),
+            Arc::new(DetectionPolicy::default()),
+        )
+        .await
+        .expect("planner router")
+        .0,
+    )
+    .await;
+    let reasoner: Arc<dyn Reasoner> = Arc::new(
+        DecisionClient::connect(&dec_addr)
+            .await
+            .expect("decision client"),
+    );
+    let remote = Services {
+        mapper: Arc::new(
+            MappingClient::connect(&map_addr)
+                .await
+                .expect("mapping client"),
+        ),
+        reasoner,
+        planner: Arc::new(
+            PlannerClient::connect(&plan_addr)
+                .await
+                .expect("planner client"),
+        ),
+        policy: Arc::new(
+            PolicyClient::connect(&plan_addr)
+                .await
+                .expect("policy client"),
+        ),
+        bank: Arc::new(SqlMemoryBank::connect(&url).await.expect("bank")),
+    };
+    let simulator: Arc<dyn Simulator> = Arc::new(
+        SimulatorClient::connect(&sim_addr)
+            .await
+            .expect("simulator client"),
+    );
+    let over_grpc = Executor::new(dataset, simulator, houses, remote, "b/");
+
+    for method in [Method::Awm, Method::MoDdnLike] {
+        let s = spec(method);
+        for id in in_process.resolve(&s).await.expect("resolves") {
+            let a = in_process
+                .run_one(&s, &id, 0, None)
+                .await
+                .expect("in process");
+            let b = over_grpc
+                .run_one(&s, &id, 0, None)
+                .await
+                .expect("over gRPC");
+            let (ra, rb) = (&a.run.record, &b.run.record);
+            assert!(rb.error.is_none(), "{id}: {:?}", rb.error);
+            assert_eq!(ra.actions, rb.actions, "{method} {id}: actions differ");
+            assert_eq!(ra.subtasks, rb.subtasks, "{method} {id}");
+            assert_eq!((ra.success, ra.isr, ra.ispl), (rb.success, rb.isr, rb.ispl));
+            assert_eq!(a.run.steps, b.run.steps);
+            assert_eq!(a.run.targets, b.run.targets);
+            assert_eq!(a.run.usage.calls, b.run.usage.calls);
+        }
+    }
+}
