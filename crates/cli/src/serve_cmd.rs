@@ -104,6 +104,144 @@ pub enum ServeCommand {
     /// The decision modules (`tpmddn.v1.BreakLlm`, `LocateLlm`, `StatusMllm`) over the memory
     /// bank (call log, answer cache, episode contexts), gRPC with health and reflection.
     Decision(DecisionArgs),
+    /// The episode orchestrator: the episodes API (`tpmddn.v1.Episodes` over gRPC, REST with
+    /// server-sent events and `/openapi.json` over HTTP), runs persisted in the memory bank and
+    /// resumed after a restart, AWMSystem and the baselines driving the services given by URL
+    /// (gRPC clients) or, for any not given, in process.
+    Orchestrator(OrchestratorArgs),
+}
+
+/// `serve orchestrator` arguments.
+#[derive(Debug, Args)]
+pub struct OrchestratorArgs {
+    /// gRPC address to listen on (`host:port`; port 0 picks a free one, printed on stdout as
+    /// `orchestrator listening on ADDR`).
+    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50055")]
+    listen: String,
+    /// HTTP (REST) address to listen on, printed as `orchestrator http listening on ADDR`.
+    #[arg(long, env = "TPMDDN_HTTP_LISTEN", default_value = "127.0.0.1:8080")]
+    http_listen: String,
+    /// The simulator service (`http://host:port`); unset: a simulator in process.
+    #[arg(long, env = "TPMDDN_SIMULATOR_URL")]
+    simulator: Option<String>,
+    /// The mapping service; unset: MASMap in process over the memory bank.
+    #[arg(long, env = "TPMDDN_MAPPING_URL")]
+    mapping: Option<String>,
+    /// The decision service; unset: the embedded reasoner in process.
+    #[arg(long, env = "TPMDDN_DECISION_URL")]
+    decision: Option<String>,
+    /// The planner service (planner and policy); unset: both in process.
+    #[arg(long, env = "TPMDDN_PLANNER_URL")]
+    planner: Option<String>,
+    #[command(flatten)]
+    bank: BankArgs,
+    /// The dataset folder (every `*.jsonl` split in it is offered).
+    #[arg(long, env = "TPMDDN_DATASET_DIR", default_value = "data/tpmddn-v1")]
+    data: std::path::PathBuf,
+    /// The embedded reasoner's model directory, for an in-process reasoner.
+    #[arg(long, env = "TPMDDN_MODEL_DIR")]
+    model_dir: Option<std::path::PathBuf>,
+    /// Seed of the in-process noisy detector.
+    #[arg(long, env = "TPMDDN_NOISE_SEED", default_value_t = 0)]
+    noise_seed: u64,
+    #[command(flatten)]
+    metrics: MetricsArgs,
+}
+
+/// Loads every split of the dataset folder `dir`.
+fn load_dataset(dir: &std::path::Path) -> anyhow::Result<tpmddn_bench::episode::Dataset> {
+    let types = tpmddn_simulator::Catalogue::embedded().object_types();
+    let mut splits = Vec::new();
+    for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+        let path = entry?.path();
+        if path.extension().is_some_and(|e| e == "jsonl") {
+            splits.push(
+                tpmddn_bench::Split::load(&path, types)
+                    .with_context(|| format!("loading {}", path.display()))?,
+            );
+        }
+    }
+    if splits.is_empty() {
+        anyhow::bail!("no dataset splits (*.jsonl) in {}", dir.display());
+    }
+    Ok(tpmddn_bench::episode::Dataset::new(splits))
+}
+
+async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
+    use tpmddn_orchestrator::agent::Services;
+    use tpmddn_orchestrator::api::grpc::{EPISODES_SERVICE_NAME, episodes_service};
+    use tpmddn_orchestrator::api::{RunManager, rest};
+    use tpmddn_orchestrator::wiring::{local_mapper, local_reasoner};
+    let dataset = Arc::new(load_dataset(&args.data)?);
+    let sql = open_bank(&args.bank.database_url).await?;
+    let bank: Arc<dyn MemoryBank> = sql.clone();
+    let mapper: Arc<dyn tpmddn_core::perception::Mapper> = match &args.mapping {
+        Some(url) => Arc::new(tpmddn_proto::mapping::MappingClient::connect(url).await?),
+        None => local_mapper(bank.clone(), args.noise_seed),
+    };
+    let reasoner: Arc<dyn tpmddn_core::decision::Reasoner> = match &args.decision {
+        Some(url) => Arc::new(tpmddn_proto::decision::DecisionClient::connect(url).await?),
+        None => {
+            let dir = args
+                .model_dir
+                .clone()
+                .unwrap_or_else(tpmddn_decision::default_model_dir);
+            crate::reason_cmd::ensure_model(&dir)?;
+            let bank = bank.clone();
+            tokio::task::spawn_blocking(move || local_reasoner(bank, dir)).await??
+        }
+    };
+    let (planner, policy): (
+        Arc<dyn tpmddn_core::planning::Planner>,
+        Arc<dyn tpmddn_core::planning::Policy>,
+    ) = match &args.planner {
+        Some(url) => (
+            Arc::new(tpmddn_proto::planner::PlannerClient::connect(url).await?),
+            Arc::new(tpmddn_proto::planner::PolicyClient::connect(url).await?),
+        ),
+        None => (
+            Arc::new(tpmddn_planner::AffordancePlanner),
+            Arc::new(tpmddn_planner::DetectionPolicy::default()),
+        ),
+    };
+    let houses = Arc::new(SimulatorEngine::default());
+    let simulator: Arc<dyn tpmddn_core::ports::Simulator> = match &args.simulator {
+        Some(url) => Arc::new(tpmddn_proto::simulator::SimulatorClient::connect(url).await?),
+        None => houses.clone(),
+    };
+    let services = Services {
+        mapper,
+        reasoner,
+        planner,
+        policy,
+        bank,
+    };
+    let executor = Arc::new(tpmddn_orchestrator::runner::Executor::new(
+        dataset,
+        simulator,
+        houses,
+        services,
+        "orchestrator/",
+    ));
+    let manager = RunManager::start(sql, executor).await?;
+    let http = bind("orchestrator http", &args.http_listen).await?;
+    let app = rest::rest_router(manager.clone());
+    tokio::spawn(async move {
+        if let Err(e) = rest::serve_rest(app, http, shutdown_signal()).await {
+            tracing::error!(error = %e, "the REST server failed");
+        }
+    });
+    let routes = Routes::new(episodes_service(manager.clone()));
+    let result = serve(
+        "orchestrator",
+        &args.listen,
+        &args.metrics,
+        routes,
+        &[EPISODES_SERVICE_NAME],
+    )
+    .await;
+    manager.shutdown().await;
+    result
 }
 
 /// Binds `listen` and announces the bound address on stdout as `<name> listening on ADDR`.
@@ -196,6 +334,7 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                 let names = [MAPPING_SERVICE_NAME];
                 serve("mapping", &args.listen, &args.metrics, routes, &names).await
             }
+            ServeCommand::Orchestrator(args) => serve_orchestrator(args).await,
             ServeCommand::Decision(args) => {
                 use tpmddn_proto::decision::{
                     BREAK_LLM_SERVICE_NAME, LOCATE_LLM_SERVICE_NAME, STATUS_MLLM_SERVICE_NAME,

@@ -960,13 +960,15 @@ fn start(c: &Container, db_url: &str, started: &BTreeMap<String, String>, tmp: &
     }
     // Any service that opens a memory bank opens this one, even without the variable.
     command.env("TPMDDN_DATABASE_URL", db_url);
+    // The image's dataset is the repository's.
+    command.env("TPMDDN_DATASET_DIR", root().join("data").join("tpmddn-v1"));
     for (k, v) in &c.env {
         let v = match k.as_str() {
             "TPMDDN_DATABASE_URL" => db_url.to_string(),
             "TPMDDN_LISTEN" | "TPMDDN_METRICS_LISTEN" | "TPMDDN_HTTP_LISTEN" => {
                 "127.0.0.1:0".to_string()
             }
-            "TPMDDN_MODEL_DIR" => continue,
+            "TPMDDN_MODEL_DIR" | "TPMDDN_DATASET_DIR" => continue,
             _ => v.clone(),
         };
         command.env(k, v);

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use tpmddn_core::CoreError;
 use tpmddn_core::decision::{CallLog, Reasoner};
 use tpmddn_core::memory::MemoryBank;
+use tpmddn_core::perception::Mapper;
 use tpmddn_decision::{DecisionService, EmbeddedBackend, EmbeddedConfig, MemoryBankStore};
 use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
 use tpmddn_memory::SqlMemoryBank;
@@ -37,6 +38,36 @@ pub fn local_segmenters() -> Vec<String> {
     vec![tpmddn_mapping::GROUND_TRUTH.to_string(), NOISY.to_string()]
 }
 
+/// MASMap in process over `bank`: the ground-truth detector by default, the seeded noisy one
+/// by name.
+pub fn local_mapper(bank: Arc<dyn MemoryBank>, noise_seed: u64) -> Arc<dyn Mapper> {
+    let noise = NoisyDetector::new(NoiseConfig {
+        seed: noise_seed,
+        ..NoiseConfig::default()
+    });
+    Arc::new(MappingEngine::new(bank).with_detector(NOISY, Arc::new(noise)))
+}
+
+/// The embedded reasoner in process, its calls recorded in `bank`.
+pub fn local_reasoner(
+    bank: Arc<dyn MemoryBank>,
+    model_dir: PathBuf,
+) -> Result<Arc<dyn Reasoner>, CoreError> {
+    let log: Arc<dyn CallLog> = Arc::new(MemoryBankStore::new(bank));
+    let embedded = EmbeddedBackend::load(
+        EmbeddedConfig {
+            model_dir,
+            ..EmbeddedConfig::default()
+        },
+        log,
+    )
+    .map_err(|e| CoreError::unavailable(format!("loading the embedded reasoner: {e}")))?;
+    Ok(Arc::new(DecisionService::new(
+        tpmddn_decision::embedded::BACKEND_NAME,
+        Arc::new(embedded),
+    )))
+}
+
 /// Opens the memory bank and builds every service in process. The reasoner's calls are
 /// recorded in the memory bank.
 pub async fn local_services(config: &LocalConfig) -> Result<Services, CoreError> {
@@ -45,27 +76,9 @@ pub async fn local_services(config: &LocalConfig) -> Result<Services, CoreError>
             .await
             .map_err(CoreError::from)?,
     );
-    let noise = NoisyDetector::new(NoiseConfig {
-        seed: config.noise_seed,
-        ..NoiseConfig::default()
-    });
-    let mapper = Arc::new(MappingEngine::new(bank.clone()).with_detector(NOISY, Arc::new(noise)));
-    let log: Arc<dyn CallLog> = Arc::new(MemoryBankStore::new(bank.clone()));
-    let embedded = EmbeddedBackend::load(
-        EmbeddedConfig {
-            model_dir: config.model_dir.clone(),
-            ..EmbeddedConfig::default()
-        },
-        log,
-    )
-    .map_err(|e| CoreError::unavailable(format!("loading the embedded reasoner: {e}")))?;
-    let reasoner: Arc<dyn Reasoner> = Arc::new(DecisionService::new(
-        tpmddn_decision::embedded::BACKEND_NAME,
-        Arc::new(embedded),
-    ));
     Ok(Services {
-        mapper,
-        reasoner,
+        mapper: local_mapper(bank.clone(), config.noise_seed),
+        reasoner: local_reasoner(bank.clone(), config.model_dir.clone())?,
         planner: Arc::new(AffordancePlanner),
         policy: Arc::new(DetectionPolicy::default()),
         bank,

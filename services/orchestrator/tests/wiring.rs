@@ -15,6 +15,7 @@ use tpmddn_core::ErrorKind;
 use tpmddn_core::decision::{CallLog, Reasoner};
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::ports::Simulator;
+use tpmddn_core::runs::RunStore;
 use tpmddn_decision::{
     DecisionService, EmbeddedBackend, EmbeddedConfig, MemoryBankStore, ModelFiles,
 };
@@ -22,6 +23,8 @@ use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::Method;
 use tpmddn_orchestrator::agent::Services;
+use tpmddn_orchestrator::api::RunManager;
+use tpmddn_orchestrator::api::grpc::episodes_router;
 use tpmddn_orchestrator::executor::{EpisodeSelection, RunExecutor, RunSpec, Tempo};
 use tpmddn_orchestrator::runner::Executor;
 use tpmddn_orchestrator::wiring::{LocalConfig, local_services};
@@ -31,6 +34,8 @@ use tpmddn_proto::mapping::{MappingClient, mapping_router};
 use tpmddn_proto::planner::{PlannerClient, PolicyClient, planner_router};
 use tpmddn_proto::server::{serve_router, simulator_router};
 use tpmddn_proto::simulator::SimulatorClient;
+use tpmddn_proto::v1 as pb;
+use tpmddn_proto::v1::episodes_client::EpisodesClient;
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
 
 const EPISODES: usize = 4;
@@ -281,8 +286,9 @@ async fn grpc_wiring_gives_the_in_process_results() {
             .await
             .expect("simulator client"),
     );
-    let over_grpc = Executor::new(dataset, simulator, houses, remote, "b/");
+    let over_grpc = Arc::new(Executor::new(dataset, simulator, houses, remote, "b/"));
 
+    let mut in_process_awm = Vec::new();
     for method in [Method::Awm, Method::MoDdnLike] {
         let s = spec(method);
         for id in in_process.resolve(&s).await.expect("resolves") {
@@ -302,6 +308,85 @@ async fn grpc_wiring_gives_the_in_process_results() {
             assert_eq!(a.run.steps, b.run.steps);
             assert_eq!(a.run.targets, b.run.targets);
             assert_eq!(a.run.usage.calls, b.run.usage.calls);
+            if method == Method::Awm {
+                in_process_awm.push(a.run);
+            }
         }
+    }
+
+    // The same episodes submitted through the episodes API (gRPC), the orchestrator driving
+    // the gRPC services: the same results.
+    let store: Arc<dyn RunStore> = Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
+    let manager = RunManager::start(store, over_grpc).await.expect("manager");
+    let api = serve(episodes_router(manager).await.expect("episodes router").0).await;
+    let mut client = EpisodesClient::connect(api).await.expect("episodes client");
+    let run = client
+        .submit_run(pb::SubmitRunRequest {
+            episodes: Some(pb::submit_run_request::Episodes::Dataset(
+                pb::DatasetSelection {
+                    split: "val".into(),
+                    episode_ids: vec![],
+                    limit: EPISODES as u32,
+                },
+            )),
+            agent: Some(pb::AgentSpec {
+                method: "awm".into(),
+                ..Default::default()
+            }),
+            ..Default::default()
+        })
+        .await
+        .expect("submitted")
+        .into_inner();
+    let mut done = None;
+    for _ in 0..1200 {
+        let r = client
+            .get_run(pb::GetRunRequest {
+                run_id: run.run_id.clone(),
+                include_episodes: true,
+            })
+            .await
+            .expect("get run")
+            .into_inner();
+        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
+            done = Some(r);
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    let done = done.expect("the run ends within 120 s");
+    assert_eq!(
+        done.state,
+        pb::RunState::Succeeded as i32,
+        "{:?}",
+        done.error
+    );
+    assert_eq!(done.episodes.len(), EPISODES);
+    for (wire, local) in done.episodes.iter().zip(&in_process_awm) {
+        let l = &local.record;
+        assert_eq!(wire.episode_id, l.episode_id);
+        assert_eq!(
+            (wire.success, wire.steps),
+            (l.success, l.steps),
+            "{}",
+            l.episode_id
+        );
+        assert!((wire.isr - l.isr).abs() < 1e-12 && (wire.ispl - l.ispl).abs() < 1e-12);
+        let trajectory = client
+            .get_trajectory(pb::GetTrajectoryRequest {
+                run_id: run.run_id.clone(),
+                episode_id: l.episode_id.clone(),
+                repeat: 0,
+            })
+            .await
+            .expect("trajectory")
+            .into_inner();
+        let actions: Vec<i32> = trajectory.steps.iter().map(|s| s.action).collect();
+        let expected: Vec<i32> = l
+            .actions
+            .iter()
+            .map(|&a| pb::Action::from(a) as i32)
+            .collect();
+        assert_eq!(actions, expected, "{}", l.episode_id);
     }
 }
