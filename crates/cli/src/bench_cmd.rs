@@ -14,7 +14,7 @@ use tpmddn_orchestrator::bench::{markdown, run_bench};
 use tpmddn_orchestrator::executor::{EpisodeRun, EpisodeSelection, RunSpec};
 use tpmddn_orchestrator::runner::Executor;
 use tpmddn_orchestrator::wiring::{
-    LocalConfig, local_reasoner_backends, local_segmenters, local_services,
+    LocalConfig, local_reasoner_backends, local_segmenters, local_services, loopback_services,
 };
 use tpmddn_orchestrator::{Method, RunExecutor};
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
@@ -63,6 +63,19 @@ pub struct BenchArgs {
     /// Print the table's numbers as JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// How the agents reach the services: `in-process` (direct calls) or `grpc` (every
+    /// service served on its own loopback port, the agents using gRPC clients).
+    #[arg(long, value_enum, default_value = "in-process")]
+    wiring: Wiring,
+}
+
+/// How the agents reach the services.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Wiring {
+    /// Direct calls in one process.
+    InProcess,
+    /// gRPC over loopback, each service on its own port.
+    Grpc,
 }
 
 /// Runs `tpmddn bench`.
@@ -118,17 +131,24 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         .build()
         .context("starting the async runtime")?;
     runtime.block_on(async move {
-        let services = local_services(&LocalConfig {
+        let config = LocalConfig {
             database_url: database_url.clone(),
             model_dir,
             noise_seed: args.seed,
-        })
-        .await
-        .with_context(|| format!("starting the services over {database_url}"))?;
+        };
         let engine = Arc::new(SimulatorEngine::default());
+        let (services, simulator): (_, Arc<dyn tpmddn_core::ports::Simulator>) = match args.wiring {
+            Wiring::InProcess => (local_services(&config).await, engine.clone()),
+            Wiring::Grpc => match loopback_services(&config).await {
+                Ok((s, sim)) => (Ok(s), sim),
+                Err(e) => (Err(e), engine.clone()),
+            },
+        };
+        let services =
+            services.with_context(|| format!("starting the services over {database_url}"))?;
         let run_prefix = format!("bench-{}/", std::process::id());
         let executor = Arc::new(
-            Executor::new(dataset, engine.clone(), engine, services, run_prefix)
+            Executor::new(dataset, simulator, engine, services, run_prefix)
                 .with_options(local_reasoner_backends(), local_segmenters()),
         );
         let mut spec = RunSpec::split(args.split.clone(), Method::Awm);

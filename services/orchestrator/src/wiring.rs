@@ -84,3 +84,68 @@ pub async fn local_services(config: &LocalConfig) -> Result<Services, CoreError>
         bank,
     })
 }
+
+/// The services of [`local_services`], each served over gRPC on a loopback port of its own
+/// (simulator, mapping, decision, planner), and clients of them: the distributed wiring on one
+/// machine, to measure what the transport costs. Returns the services and the simulator
+/// client; the servers run until the runtime stops.
+pub async fn loopback_services(
+    config: &LocalConfig,
+) -> Result<(Services, Arc<dyn tpmddn_core::ports::Simulator>), CoreError> {
+    use tpmddn_proto::decision::{DecisionClient, decision_router};
+    use tpmddn_proto::mapping::{MappingClient, mapping_router};
+    use tpmddn_proto::planner::{PlannerClient, PolicyClient, planner_router};
+    use tpmddn_proto::server::{serve_router, simulator_router};
+    use tpmddn_proto::simulator::SimulatorClient;
+
+    async fn serve(router: tonic::transport::server::Router) -> Result<String, CoreError> {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .map_err(|e| CoreError::unavailable(format!("binding a loopback port: {e}")))?;
+        let addr = listener
+            .local_addr()
+            .map_err(|e| CoreError::unavailable(format!("reading the bound address: {e}")))?;
+        tokio::spawn(async move {
+            if let Err(e) = serve_router(router, listener, std::future::pending()).await {
+                tracing::error!(error = %e, "a loopback server failed");
+            }
+        });
+        Ok(format!("http://{addr}"))
+    }
+    let serve_error = |e: tpmddn_proto::server::ServeError| CoreError::internal(e.to_string());
+
+    let local = local_services(config).await?;
+    let simulator = Arc::new(tpmddn_simulator::SimulatorEngine::default());
+    let sim = serve(simulator_router(simulator).await.map_err(serve_error)?.0).await?;
+    let map = serve(
+        mapping_router(local.mapper.clone())
+            .await
+            .map_err(serve_error)?
+            .0,
+    )
+    .await?;
+    let dec = serve(
+        decision_router(local.reasoner.clone())
+            .await
+            .map_err(serve_error)?
+            .0,
+    )
+    .await?;
+    let plan = serve(
+        planner_router(local.planner.clone(), local.policy.clone())
+            .await
+            .map_err(serve_error)?
+            .0,
+    )
+    .await?;
+    let services = Services {
+        mapper: Arc::new(MappingClient::connect(&map).await?),
+        reasoner: Arc::new(DecisionClient::connect(&dec).await?),
+        planner: Arc::new(PlannerClient::connect(&plan).await?),
+        policy: Arc::new(PolicyClient::connect(&plan).await?),
+        bank: local.bank,
+    };
+    let simulator: Arc<dyn tpmddn_core::ports::Simulator> =
+        Arc::new(SimulatorClient::connect(&sim).await?);
+    Ok((services, simulator))
+}

@@ -1,0 +1,190 @@
+//! `tpmddn serve orchestrator` as a process: a run submitted over the episodes API survives the
+//! orchestrator being killed (SIGKILL) mid-run: started again on the same memory bank, it
+//! resumes the run, keeps the episodes already recorded and completes it with every episode
+//! exactly once.
+//!
+//! Needs the embedded reasoner's model files (AWMSystem runs in process); without them the
+//! test says so and skips, except under CI where that is a failure.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use tpmddn_proto::v1 as pb;
+use tpmddn_proto::v1::episodes_client::EpisodesClient;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Starts the orchestrator on `db_url` and returns it with its gRPC address.
+fn start(db_url: &str) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
+        .args([
+            "serve",
+            "orchestrator",
+            "--listen",
+            "127.0.0.1:0",
+            "--http-listen",
+            "127.0.0.1:0",
+            "--database-url",
+            db_url,
+            "--data",
+        ])
+        .arg(root().join("data/tpmddn-v1"))
+        .env_remove("TPMDDN_SIMULATOR_URL")
+        .env_remove("TPMDDN_MAPPING_URL")
+        .env_remove("TPMDDN_DECISION_URL")
+        .env_remove("TPMDDN_PLANNER_URL")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("the binary starts");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("the orchestrator prints its address")
+            .expect("stdout is text");
+        if let Some(a) = line.strip_prefix("orchestrator listening on ") {
+            break format!("http://{a}");
+        }
+    };
+    // Keep draining stdout so the child never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
+}
+
+async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &str) -> pb::Run {
+    client
+        .get_run(pb::GetRunRequest {
+            run_id: id.into(),
+            include_episodes: true,
+        })
+        .await
+        .expect("get run")
+        .into_inner()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_killed_orchestrator_resumes_its_run_and_loses_nothing() {
+    let model = tpmddn_decision::default_model_dir();
+    if let Err(e) = tpmddn_decision::ModelFiles::in_dir(&model) {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install the embedding model: {e}"
+        );
+        eprintln!("SKIPPED: the embedding model is not installed ({e})");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db_url = format!("sqlite://{}?mode=rwc", dir.path().join("bank.db").display());
+    let episodes = 3;
+
+    let (mut first, addr) = start(&db_url);
+    let mut client = EpisodesClient::connect(addr).await.expect("client");
+    let run = client
+        .submit_run(pb::SubmitRunRequest {
+            episodes: Some(pb::submit_run_request::Episodes::Dataset(
+                pb::DatasetSelection {
+                    split: "val".into(),
+                    episode_ids: vec![],
+                    limit: episodes,
+                },
+            )),
+            agent: Some(pb::AgentSpec {
+                method: "awm".into(),
+                ..Default::default()
+            }),
+            request_id: "restart-test".into(),
+            ..Default::default()
+        })
+        .await
+        .expect("submitted")
+        .into_inner();
+    // Kill it as soon as one episode is recorded.
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let before = loop {
+        let r = run_state(&mut client, &run.run_id).await;
+        if r.episodes_done >= 1 {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "no episode ended within 300 s");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    first.kill().expect("SIGKILL");
+    let _ = first.wait();
+    assert!(
+        before.episodes_done < episodes,
+        "the run ended before the kill; nothing to resume"
+    );
+
+    let (mut second, addr) = start(&db_url);
+    let mut client = EpisodesClient::connect(addr).await.expect("client");
+    let deadline = Instant::now() + Duration::from_secs(600);
+    let after = loop {
+        let r = run_state(&mut client, &run.run_id).await;
+        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "the resumed run did not end");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert_eq!(
+        after.state,
+        pb::RunState::Succeeded as i32,
+        "{:?}",
+        after.error
+    );
+    assert_eq!(after.episodes_done, episodes);
+    let mut ids: Vec<&str> = after
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect();
+    assert_eq!(ids.len(), episodes as usize);
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(
+        ids.len(),
+        episodes as usize,
+        "an episode was recorded twice"
+    );
+    // What was recorded before the kill is kept as it was.
+    for e in &before.episodes {
+        let kept = after
+            .episodes
+            .iter()
+            .find(|a| a.episode_id == e.episode_id && a.repeat == e.repeat)
+            .expect("an episode recorded before the kill is kept");
+        assert_eq!(
+            (kept.success, kept.steps, kept.isr),
+            (e.success, e.steps, e.isr)
+        );
+    }
+    // The same idempotency key names the same run after the restart.
+    let again = client
+        .submit_run(pb::SubmitRunRequest {
+            episodes: Some(pb::submit_run_request::Episodes::Dataset(
+                pb::DatasetSelection {
+                    split: "val".into(),
+                    episode_ids: vec![],
+                    limit: episodes,
+                },
+            )),
+            agent: Some(pb::AgentSpec {
+                method: "awm".into(),
+                ..Default::default()
+            }),
+            request_id: "restart-test".into(),
+            ..Default::default()
+        })
+        .await
+        .expect("resubmitted")
+        .into_inner();
+    assert_eq!(again.run_id, run.run_id);
+    let _ = second.kill();
+    let _ = second.wait();
+}
