@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use nalgebra::Isometry3;
-use rstar::RTree;
+use rstar::{RStarInsertionStrategy, RTree, RTreeParams};
 use tpmddn_core::Frame;
 
 /// A world-frame point, metres.
@@ -295,6 +295,19 @@ impl Aabb {
     }
 }
 
+/// Node sizes of the clouds' R*-trees: wider nodes than rstar's default (6) make the
+/// "any point within d" queries of the overlap score visit fewer levels; the trees are
+/// bulk-loaded, never inserted into.
+#[derive(Debug, Clone, Copy)]
+pub struct CloudTreeParams;
+
+impl RTreeParams for CloudTreeParams {
+    const MIN_SIZE: usize = 6;
+    const MAX_SIZE: usize = 16;
+    const REINSERTION_COUNT: usize = 4;
+    type DefaultInsertionStrategy = RStarInsertionStrategy;
+}
+
 /// A cloud with its spatial index, for overlap queries.
 #[derive(Debug, Clone)]
 pub struct IndexedCloud {
@@ -302,14 +315,14 @@ pub struct IndexedCloud {
     pub points: Vec<P3>,
     /// Their bounding box.
     pub aabb: Aabb,
-    tree: RTree<P3>,
+    tree: RTree<P3, CloudTreeParams>,
 }
 
 impl IndexedCloud {
     /// Indexes `points` (non-empty); `None` when empty.
     pub fn new(points: Vec<P3>) -> Option<Self> {
         let aabb = Aabb::of(&points)?;
-        let tree = RTree::bulk_load(points.clone());
+        let tree = RTree::bulk_load_with_params(points.clone());
         Some(IndexedCloud { points, aabb, tree })
     }
 

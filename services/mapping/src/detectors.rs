@@ -7,7 +7,11 @@
 //!   bleeding into the background — and, applied to the frames, depth noise.
 //!
 //! A real segmenter behind the `tpmddn.v1.Detector` gRPC service plugs in through
-//! `tpmddn_proto::detector::DetectorClient`.
+//! `tpmddn_proto::detector::DetectorClient`; any detector here is served to others by
+//! `tpmddn_proto::detector::serve_detector` (which passes RGB only: the ground-truth detector
+//! needs the segmentation, so served alone it finds nothing).
+//!
+//! `detect` runs its CPU work through [`crate::run_cpu_bound`], off the async executor.
 
 use async_trait::async_trait;
 use rand::{Rng, SeedableRng};
@@ -16,6 +20,7 @@ use tpmddn_core::perception::{Detection, Detector, DetectorInfo, PixelBox};
 use tpmddn_core::{CoreError, Frame};
 
 use crate::cloud::PixelDivider;
+use crate::engine::run_cpu_bound;
 
 /// Name of the ground-truth detector, as `MappingSettings.segmenter` names it.
 pub const GROUND_TRUTH: &str = "ground-truth";
@@ -147,10 +152,12 @@ impl Detector for GroundTruthDetector {
     }
 
     async fn detect(&self, frames: &[Frame]) -> Result<Vec<Vec<Detection>>, CoreError> {
-        Ok(frames
-            .iter()
-            .map(|f| ground_truth_detections(f, GT_MIN_PIXELS))
-            .collect())
+        Ok(run_cpu_bound(|| {
+            frames
+                .iter()
+                .map(|f| ground_truth_detections(f, GT_MIN_PIXELS))
+                .collect()
+        }))
     }
 }
 
@@ -360,7 +367,9 @@ impl Detector for NoisyDetector {
     }
 
     async fn detect(&self, frames: &[Frame]) -> Result<Vec<Vec<Detection>>, CoreError> {
-        Ok(frames.iter().map(|f| self.noisy(f)).collect())
+        Ok(run_cpu_bound(|| {
+            frames.iter().map(|f| self.noisy(f)).collect()
+        }))
     }
 }
 

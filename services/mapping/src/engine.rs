@@ -37,6 +37,28 @@ pub const MAX_OBJECT_DEPTH_M: f32 = 10.0;
 pub const MIN_OBJECT_POINTS: usize = 5;
 /// How often an integration is recomputed after losing a race with another replica.
 pub const MAX_COMMIT_ATTEMPTS: usize = 8;
+/// Default of [`MappingEngine::with_min_sightings`]: remembered objects detected in fewer views
+/// than this (and below [`DEFAULT_CONFIRMED_SCORE`]) are not served.
+pub const DEFAULT_MIN_SIGHTINGS: u32 = 2;
+/// Default of [`MappingEngine::with_confirmed_score`]: a sighting at full confidence (the
+/// ground-truth detector's score, 1) needs no second one.
+pub const DEFAULT_CONFIRMED_SCORE: f32 = 1.0;
+
+/// Runs the CPU-bound `work` without stalling the async executor. On a multi-thread tokio
+/// runtime it goes through [`tokio::task::block_in_place`]: the worker hands its queued tasks
+/// to another thread for the duration, and nothing (the frames, say) has to be copied to
+/// move to a blocking thread. Outside a runtime, or on a current-thread runtime (tests, the
+/// CLI, benches: one thread either way), `work` runs inline.
+///
+/// Other futures polled by the same task (in a `join!`) wait for `work`.
+pub fn run_cpu_bound<R>(work: impl FnOnce() -> R) -> R {
+    match tokio::runtime::Handle::try_current() {
+        Ok(h) if h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread => {
+            tokio::task::block_in_place(work)
+        }
+        _ => work(),
+    }
+}
 
 /// What the frames of one integration show, before fusion with memory.
 #[derive(Debug, Clone, Default)]
@@ -64,8 +86,11 @@ pub fn validate_frames(frames: &[Frame]) -> Result<(), CoreError> {
         )));
     }
     for (i, f) in frames.iter().enumerate() {
-        f.validate()
-            .map_err(|e| CoreError::invalid_argument(format!("frames[{i}]: {}", e.message)))?;
+        if !frame_looks_valid(f) {
+            // The slow path names the problem (and catches anything the fast check does not).
+            f.validate()
+                .map_err(|e| CoreError::invalid_argument(format!("frames[{i}]: {}", e.message)))?;
+        }
         let k = &f.intrinsics;
         let finite = [k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite());
         if !finite || k.fx <= 0.0 || k.fy <= 0.0 {
@@ -81,6 +106,28 @@ pub fn validate_frames(frames: &[Frame]) -> Result<(), CoreError> {
         }
     }
     Ok(())
+}
+
+/// What [`Frame::validate`] checks (buffer sizes agree with the shape and the intrinsics, depth
+/// finite and >= 0), as one branch-free pass over the depth that the compiler vectorises;
+/// `false` sends the frame to [`Frame::validate`] for the message.
+fn frame_looks_valid(f: &Frame) -> bool {
+    let pixels = f.width as usize * f.height as usize;
+    if pixels == 0
+        || f.rgb.len() != pixels * 3
+        || f.depth_m.len() != pixels
+        || f.instance.len() != pixels
+        || f.intrinsics.width != f.width
+        || f.intrinsics.height != f.height
+    {
+        return false;
+    }
+    // Finite and >= 0 is `0 <= d < inf` (NaN fails both comparisons; -0.0 passes, as in
+    // `Frame::validate`).
+    let bad = f.depth_m.iter().fold(0u32, |acc, &d| {
+        acc | u32::from(!(0.0..f32::INFINITY).contains(&d))
+    });
+    bad == 0
 }
 
 /// Checks a detector's answer against the frames (a remote detector can send anything).
@@ -249,6 +296,8 @@ pub struct MappingEngine {
     detectors: BTreeMap<String, Arc<dyn Detector>>,
     default_detector: String,
     obstacle_dilation_m: f64,
+    min_sightings: u32,
+    confirmed_score: f32,
 }
 
 impl MappingEngine {
@@ -261,7 +310,41 @@ impl MappingEngine {
             detectors,
             default_detector: GROUND_TRUTH.to_string(),
             obstacle_dilation_m: MappingSettings::default().obstacle_dilation_m,
+            min_sightings: DEFAULT_MIN_SIGHTINGS,
+            confirmed_score: DEFAULT_CONFIRMED_SCORE,
         }
+    }
+
+    /// Serves only remembered objects detected in at least `views` views in all
+    /// (`ObjectMemoryEntry::observations`, summed over integrations; 0 and 1 serve everything;
+    /// default [`DEFAULT_MIN_SIGHTINGS`]), unless their best score reaches the confirmed score
+    /// ([`Self::with_confirmed_score`]). A false positive of a noisy detector is rarely seen
+    /// twice; a real object usually is, from the overlapping views of a panorama. Objects
+    /// below the threshold stay in the memory bank (a later sighting can confirm them) but are
+    /// left out of `objects`, of the semantic grid and of `IntegrateReport::objects_total` /
+    /// `changed`.
+    pub fn with_min_sightings(mut self, views: u32) -> Self {
+        self.min_sightings = views;
+        self
+    }
+
+    /// Objects whose best detection score (in [0, 1]) is at least `score` are served after
+    /// one sighting (default [`DEFAULT_CONFIRMED_SCORE`], 1: only certain detections, such as
+    /// the ground-truth detector's; above 1: every object needs the minimum sightings).
+    pub fn with_confirmed_score(mut self, score: f32) -> Self {
+        self.confirmed_score = score;
+        self
+    }
+
+    /// The least views an object below the confirmed score needs to be served (see
+    /// [`Self::with_min_sightings`]).
+    pub fn min_sightings(&self) -> u32 {
+        self.min_sightings
+    }
+
+    /// Whether `entry` has been seen often enough (or confidently enough) to be served.
+    fn served(&self, entry: &ObjectMemoryEntry) -> bool {
+        entry.observations >= self.min_sightings || entry.score >= self.confirmed_score
     }
 
     /// Adds (or replaces) the detector `name`, for `MappingSettings.segmenter`.
@@ -325,20 +408,27 @@ impl MappingEngine {
     ) -> Result<IntegrateReport, CoreError> {
         for _ in 0..MAX_COMMIT_ATTEMPTS {
             let snap = self.bank.map_snapshot(episode_id).await?;
-            let counts = grids::from_layers(&snap.layers)?;
-            let counts =
-                CountGrids::accumulate(counts.as_ref(), &observation.points, settings.grid_cell_m)?;
-            let fusion = fuse(
-                &snap.objects,
-                &observation.objects,
-                step,
-                settings.match_iou,
-            );
-            let layers = if counts.geometry.cols == 0 {
-                Vec::new()
-            } else {
-                counts.to_layers()
-            };
+            // Binning the grid points and fusion: CPU work, off the executor too.
+            let (fusion, layers) = run_cpu_bound(|| -> Result<_, CoreError> {
+                let counts = grids::from_layers(&snap.layers)?;
+                let counts = CountGrids::accumulate(
+                    counts.as_ref(),
+                    &observation.points,
+                    settings.grid_cell_m,
+                )?;
+                let fusion = fuse(
+                    &snap.objects,
+                    &observation.objects,
+                    step,
+                    settings.match_iou,
+                );
+                let layers = if counts.geometry.cols == 0 {
+                    Vec::new()
+                } else {
+                    counts.to_layers()
+                };
+                Ok((fusion, layers))
+            })?;
             let update = MapUpdate {
                 expected_revision: snap.revision,
                 objects: fusion.writes,
@@ -347,14 +437,26 @@ impl MappingEngine {
             };
             match self.bank.commit_map(episode_id, update).await? {
                 MapCommit::Committed { objects, .. } => {
+                    // Served objects afterwards: the untouched remembered ones plus the
+                    // written ones, each if seen often enough.
+                    let touched: std::collections::BTreeSet<u64> = objects
+                        .iter()
+                        .map(|o| o.object_id)
+                        .chain(fusion.removed.iter().copied())
+                        .collect();
+                    let untouched = snap
+                        .objects
+                        .iter()
+                        .filter(|o| !touched.contains(&o.object_id) && self.served(o))
+                        .count();
+                    let changed: Vec<ObjectMemoryEntry> =
+                        objects.into_iter().filter(|o| self.served(o)).collect();
                     return Ok(IntegrateReport {
                         detections: observation.detections,
                         objects_added: fusion.added,
                         objects_updated: fusion.updated,
-                        objects_total: (snap.objects.len() + fusion.added as usize)
-                            .saturating_sub(fusion.removed.len())
-                            as u32,
-                        changed: objects,
+                        objects_total: (untouched + changed.len()) as u32,
+                        changed,
                     });
                 }
                 MapCommit::Conflict { current_revision } => {
@@ -393,7 +495,8 @@ impl Mapper for MappingEngine {
         self.bank.episode(episode_id).await?;
         let detections = detector.detect(frames).await?;
         check_detections(name, frames, &detections)?;
-        let observation = observe(frames, &detections, settings);
+        // Clouds, accumulation and grid points take milliseconds of CPU: off the executor.
+        let observation = run_cpu_bound(|| observe(frames, &detections, settings));
         self.commit(episode_id, step, &observation, settings).await
     }
 
@@ -402,7 +505,9 @@ impl Mapper for MappingEngine {
         episode_id: &str,
         classes: &[String],
     ) -> Result<Vec<ObjectMemoryEntry>, CoreError> {
-        self.bank.objects(episode_id, classes).await
+        let mut objects = self.bank.objects(episode_id, classes).await?;
+        objects.retain(|o| self.served(o));
+        Ok(objects)
     }
 
     async fn grids(&self, episode_id: &str, layers: &[GridLayer]) -> Result<Vec<Grid>, CoreError> {
@@ -415,10 +520,74 @@ impl Mapper for MappingEngine {
         let Some(counts) = grids::from_layers(&snap.layers)? else {
             return Ok(Vec::new());
         };
-        Ok(counts.grids(layers, &snap.objects, self.obstacle_dilation_m))
+        let served: Vec<ObjectMemoryEntry> = snap
+            .objects
+            .into_iter()
+            .filter(|o| self.served(o))
+            .collect();
+        Ok(counts.grids(layers, &served, self.obstacle_dilation_m))
     }
 
     async fn reset(&self, episode_id: &str) -> Result<u32, CoreError> {
         self.bank.reset_map(episode_id).await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::time::{Duration, Instant};
+
+    use super::*;
+
+    /// On a one-worker multi-thread runtime, a task spinning inside `run_cpu_bound` until
+    /// another task has run: only possible if the worker was handed over.
+    #[test]
+    fn cpu_bound_work_leaves_the_executor_free() {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .unwrap();
+        let ticks = Arc::new(AtomicU64::new(0));
+        let progressed = rt.block_on(async {
+            let t = ticks.clone();
+            let ticker = tokio::spawn(async move {
+                loop {
+                    t.fetch_add(1, Ordering::Relaxed);
+                    tokio::task::yield_now().await;
+                }
+            });
+            let seen = ticks.clone();
+            let busy = tokio::spawn(async move {
+                run_cpu_bound(|| {
+                    let start = seen.load(Ordering::Relaxed);
+                    let deadline = Instant::now() + Duration::from_secs(10);
+                    while Instant::now() < deadline {
+                        if seen.load(Ordering::Relaxed) >= start + 100 {
+                            return true;
+                        }
+                        std::hint::spin_loop();
+                    }
+                    false
+                })
+            });
+            let progressed = busy.await.unwrap();
+            ticker.abort();
+            progressed
+        });
+        assert!(progressed, "the executor stalled during CPU-bound work");
+    }
+
+    #[tokio::test]
+    async fn cpu_bound_work_runs_inline_on_a_current_thread_runtime() {
+        assert_eq!(run_cpu_bound(|| 6 * 7), 42);
+        assert_eq!(
+            tokio::task::spawn_blocking(|| run_cpu_bound(|| 1))
+                .await
+                .unwrap(),
+            1
+        );
     }
 }

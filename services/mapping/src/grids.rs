@@ -83,15 +83,27 @@ pub fn project(
     s: &MappingSettings,
 ) -> ProjectedPoints {
     let (fmax, omax) = (s.floor_max_height_m as f32, s.obstacle_max_height_m as f32);
-    let mut out = ProjectedPoints::default();
+    let stride = PIXEL_STRIDE as usize;
+    let sampled: usize = frames
+        .iter()
+        .map(|f| (f.width as usize).div_ceil(stride) * (f.height as usize).div_ceil(stride))
+        .sum();
+    // Most sampled pixels are floor or obstacle points: one allocation each.
+    let mut out = ProjectedPoints {
+        floor: Vec::with_capacity(sampled / 2),
+        obstacle: Vec::with_capacity(sampled / 2),
+    };
     for (frame, u) in frames.iter().zip(unprojectors) {
-        for row in (0..frame.height).step_by(PIXEL_STRIDE as usize) {
-            for col in (0..frame.width).step_by(PIXEL_STRIDE as usize) {
-                let d = frame.depth_m[(row * frame.width + col) as usize];
+        let w = frame.width as usize;
+        if w == 0 {
+            continue;
+        }
+        for (row, depths) in frame.depth_m.chunks_exact(w).enumerate().step_by(stride) {
+            for (col, &d) in depths.iter().enumerate().step_by(stride) {
                 if d <= 0.0 || d > MAX_GRID_DEPTH_M {
                     continue;
                 }
-                let p = u.world_at(col as usize, row as usize, d);
+                let p = u.world_at(col, row, d);
                 if p[1] <= fmax {
                     out.floor.push([p[0], p[2]]);
                 } else if p[1] <= omax {
@@ -101,6 +113,29 @@ pub fn project(
         }
     }
     out
+}
+
+/// Widens `lo` / `hi` (x, z) to the extremes of `points` (finite), in lanes of four points that
+/// the compiler vectorises.
+fn bounds(points: &[[f32; 2]], lo: &mut [f32; 2], hi: &mut [f32; 2]) {
+    let flat = points.as_flattened();
+    let (mut l, mut h) = ([f32::INFINITY; 8], [f32::NEG_INFINITY; 8]);
+    let mut chunks = flat.chunks_exact(8);
+    for c in chunks.by_ref() {
+        for k in 0..8 {
+            l[k] = if c[k] < l[k] { c[k] } else { l[k] };
+            h[k] = if c[k] > h[k] { c[k] } else { h[k] };
+        }
+    }
+    // Chunks start at even offsets: even lanes are x, odd lanes z.
+    for (k, &v) in chunks.remainder().iter().enumerate() {
+        l[k] = if v < l[k] { v } else { l[k] };
+        h[k] = if v > h[k] { v } else { h[k] };
+    }
+    for k in 0..8 {
+        lo[k % 2] = lo[k % 2].min(l[k]);
+        hi[k % 2] = hi[k % 2].max(h[k]);
+    }
 }
 
 /// The stored count layers of an episode, if it has any (both must be present and agree).
@@ -170,13 +205,16 @@ impl CountGrids {
             c1 = g.col0 + i64::from(g.cols);
             r1 = g.row0 + i64::from(g.rows);
         }
-        for p in points.floor.iter().chain(&points.obstacle) {
-            let c = floor_i64(f64::from(p[0]) * inv);
-            let r = floor_i64(f64::from(p[1]) * inv);
-            c0 = c0.min(c);
-            r0 = r0.min(r);
-            c1 = c1.max(c + 1);
-            r1 = r1.max(r + 1);
+        // The cells of the extreme coordinates bound every point's cell (`floor(v · inv)` is
+        // monotone in v): one vectorisable min/max pass instead of a floor a point.
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        bounds(&points.floor, &mut lo, &mut hi);
+        bounds(&points.obstacle, &mut lo, &mut hi);
+        if lo[0] <= hi[0] && lo[1] <= hi[1] {
+            c0 = c0.min(floor_i64(f64::from(lo[0]) * inv));
+            r0 = r0.min(floor_i64(f64::from(lo[1]) * inv));
+            c1 = c1.max(floor_i64(f64::from(hi[0]) * inv) + 1);
+            r1 = r1.max(floor_i64(f64::from(hi[1]) * inv) + 1);
         }
         if c0 == i64::MAX {
             return Ok(existing.cloned().unwrap_or(CountGrids {

@@ -24,4 +24,7 @@ pub mod fusion;
 pub mod grids;
 
 pub use detectors::{GROUND_TRUTH, GroundTruthDetector, NOISY, NoiseConfig, NoisyDetector};
-pub use engine::{MappingEngine, Observation, observe, validate_frames};
+pub use engine::{
+    DEFAULT_CONFIRMED_SCORE, DEFAULT_MIN_SIGHTINGS, MappingEngine, Observation, observe,
+    run_cpu_bound, validate_frames,
+};

@@ -81,3 +81,72 @@ async fn noisy_detector_figures_are_reported() {
         s.precision, s.recall, s.center_error_m, s.duplicates, s.grid_agreement
     );
 }
+
+/// The min-sightings filter: objects seen in one view, below the confirmed score, stay in the
+/// memory bank but are not served; certain ones (score 1) and ones seen twice are.
+#[tokio::test]
+async fn objects_seen_once_are_held_back_unless_certain() {
+    use tpmddn_core::memory::{MapUpdate, NewEpisode, ObjectMemoryEntry};
+    use tpmddn_core::perception::Mapper;
+
+    let bank: Arc<dyn MemoryBank> =
+        Arc::new(SqlMemoryBank::connect("sqlite::memory:").await.unwrap());
+    bank.create_episode(NewEpisode {
+        episode_id: "e".into(),
+        house_id: "gen".into(),
+        instruction: String::new(),
+    })
+    .await
+    .unwrap();
+    let entry = |class: &str, x: f64, score: f32, observations: u32| ObjectMemoryEntry {
+        object_id: 0,
+        object_class: class.into(),
+        center_xz: [x, 0.0],
+        bbox_xz: [x - 0.2, -0.2, x + 0.2, 0.2],
+        center_y: 0.5,
+        score,
+        observations,
+        first_seen_step: 0,
+        last_seen_step: 0,
+    };
+    let snap = bank.map_snapshot("e").await.unwrap();
+    bank.commit_map(
+        "e",
+        MapUpdate {
+            expected_revision: snap.revision,
+            objects: vec![
+                entry("Chair", 0.0, 0.6, 1),
+                entry("Sofa", 2.0, 0.6, 2),
+                entry("Cup", 4.0, 1.0, 1),
+            ],
+            layers: Vec::new(),
+            removed: Vec::new(),
+        },
+    )
+    .await
+    .unwrap();
+    let classes = |objects: Vec<ObjectMemoryEntry>| -> Vec<String> {
+        let mut c: Vec<String> = objects.into_iter().map(|o| o.object_class).collect();
+        c.sort();
+        c
+    };
+    let engine = MappingEngine::new(bank.clone());
+    assert_eq!(
+        engine.min_sightings(),
+        tpmddn_mapping::DEFAULT_MIN_SIGHTINGS
+    );
+    assert_eq!(
+        classes(engine.objects("e", &[]).await.unwrap()),
+        ["Cup", "Sofa"]
+    );
+    let everything = MappingEngine::new(bank.clone()).with_min_sightings(1);
+    assert_eq!(
+        classes(everything.objects("e", &[]).await.unwrap()),
+        ["Chair", "Cup", "Sofa"]
+    );
+    let strict = MappingEngine::new(bank.clone())
+        .with_min_sightings(2)
+        .with_confirmed_score(1.5);
+    assert_eq!(classes(strict.objects("e", &[]).await.unwrap()), ["Sofa"]);
+    assert_eq!(bank.objects("e", &[]).await.unwrap().len(), 3);
+}

@@ -311,7 +311,10 @@ async fn an_external_detector_plugs_in_over_the_detector_contract() {
 
     let bank: Arc<dyn MemoryBank> =
         Arc::new(SqlMemoryBank::connect("sqlite::memory:").await.unwrap());
-    let engine = MappingEngine::new(bank.clone()).with_detector("centre", Arc::new(detector));
+    // The centre patch of each view is another surface, seen once: serve single sightings.
+    let engine = MappingEngine::new(bank.clone())
+        .with_detector("centre", Arc::new(detector))
+        .with_min_sightings(1);
     let id = episode_id("remote");
     new_episode(bank.as_ref(), &id).await;
     let views = panoramas(1);
