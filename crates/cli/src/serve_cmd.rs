@@ -88,12 +88,15 @@ pub enum ServeCommand {
         metrics: MetricsArgs,
     },
     /// The motion planner (`tpmddn.v1.Planner`: plan, correct) and the fast-tempo policy
-    /// (`tpmddn.v1.Policy`: act), gRPC with health and reflection. Grids come inline in each
-    /// request until the memory bank serves them.
+    /// (`tpmddn.v1.Policy`: act), gRPC with health and reflection. A request carries its grid,
+    /// or, with `--mapping`, is planned on the episode's MASMap grids from the mapping service.
     Planner {
         /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
         #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50053")]
         listen: String,
+        /// The mapping service (`http://host:port`) whose grids plan requests without one.
+        #[arg(long, env = "TPMDDN_MAPPING_URL")]
+        mapping: Option<String>,
         #[command(flatten)]
         metrics: MetricsArgs,
     },
@@ -314,15 +317,23 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                 let names = [tpmddn_proto::SIMULATOR_SERVICE_NAME];
                 serve("simulator", &listen, &metrics, routes, &names).await
             }
-            ServeCommand::Planner { listen, metrics } => {
+            ServeCommand::Planner {
+                listen,
+                mapping,
+                metrics,
+            } => {
                 use tpmddn_proto::planner::{
                     PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME, planner_service, policy_service,
                 };
-                let routes =
-                    Routes::new(planner_service(Arc::new(tpmddn_planner::AffordancePlanner)))
-                        .add_service(policy_service(Arc::new(
-                            tpmddn_planner::DetectionPolicy::default(),
-                        )));
+                let planner: Arc<dyn tpmddn_core::planning::Planner> = match &mapping {
+                    Some(url) => Arc::new(tpmddn_planner::MappedPlanner::new(Arc::new(
+                        tpmddn_proto::mapping::MappingClient::connect(url).await?,
+                    ))),
+                    None => Arc::new(tpmddn_planner::AffordancePlanner),
+                };
+                let routes = Routes::new(planner_service(planner)).add_service(policy_service(
+                    Arc::new(tpmddn_planner::DetectionPolicy::default()),
+                ));
                 let names = [PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME];
                 serve("planner", &listen, &metrics, routes, &names).await
             }

@@ -8,7 +8,8 @@
 //! * [`motion`]: waypoints every n_waypoint move steps and the discrete actions (MoveAhead
 //!   0.25 m, Rotate 30°) that reach them, found on the agent's own kinematics.
 //! * [`corrector`]: the Adaptive Error Corrector (BlockCorrect, BeyondCorrect, loop detection).
-//! * [`planner::AffordancePlanner`]: all of it behind the `Planner` port.
+//! * [`planner::AffordancePlanner`]: all of it behind the `Planner` port; [`bank::MappedPlanner`]
+//!   reads the episode's grids from MASMap when a request carries none.
 //! * [`policy::DetectionPolicy`]: the fast-tempo specialist policy behind the `Policy` port — a
 //!   stand-in for the paper's pretrained DDN network, over ground-truth detections.
 //! * [`ground_truth`]: the planner's grid from the simulator's ground truth (until MASMap's
@@ -20,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod affordance;
+pub mod bank;
 pub mod corrector;
 pub mod edt;
 pub mod execute;
@@ -33,6 +35,7 @@ pub mod search;
 pub mod tasks;
 
 pub use affordance::AffordanceMap;
+pub use bank::MappedPlanner;
 pub use mapped::planning_grid_from_mapped;
 pub use planner::{AffordancePlanner, CorrectReport, PlanReport, Sampling};
 pub use policy::{DetectionPolicy, POLICY_NAME, PolicySettings};
