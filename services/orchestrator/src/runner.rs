@@ -12,7 +12,7 @@ use tokio::sync::mpsc::UnboundedSender;
 use tpmddn_bench::agents::{
     Agent, AgentTask, Decision, HouseSource, OracleAgent, RandomAgent, Sensors,
 };
-use tpmddn_bench::episode::{Dataset, Episode};
+use tpmddn_bench::episode::{Dataset, Episode, EpisodeHouse, SubtaskSpec, TargetObject};
 use tpmddn_bench::error::BenchError;
 use tpmddn_bench::eval::{EvalSettings, Evaluator};
 use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
@@ -20,12 +20,14 @@ use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
 use tpmddn_core::perception::MappingSettings;
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
-use tpmddn_core::{Action, CoreError};
+use tpmddn_core::scene::SceneSource;
+use tpmddn_core::{Action, AgentPose, CoreError};
+use tpmddn_simulator::catalogue::AssetSplit;
 
 use crate::agent::{AgentSettings, Services, TempoAgent, TempoStats, Variant};
 use crate::executor::{
-    Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
-    StepRecord, Tempo, TopDownPicture,
+    Capabilities, CustomEpisode, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption,
+    RunExecutor, RunSpec, StepRecord, Tempo, TopDownPicture,
 };
 use crate::method::Method;
 use crate::picture;
@@ -89,15 +91,121 @@ impl Executor {
         &self.dataset
     }
 
-    fn episode(&self, spec: &RunSpec, episode_id: &str) -> Result<&Episode, CoreError> {
+    fn episode(&self, spec: &RunSpec, episode_id: &str) -> Result<Episode, CoreError> {
         match &spec.selection {
-            EpisodeSelection::Dataset { split, .. } => {
-                self.dataset.episode(split, episode_id).ok_or_else(|| {
+            EpisodeSelection::Dataset { split, .. } => self
+                .dataset
+                .episode(split, episode_id)
+                .cloned()
+                .ok_or_else(|| {
                     CoreError::not_found(format!("no episode {episode_id:?} in split {split:?}"))
-                })
+                }),
+            EpisodeSelection::Custom(custom) if episode_id == CUSTOM_EPISODE_ID => {
+                self.custom_episode(custom, spec.max_steps)
             }
-            EpisodeSelection::Custom(_) => Err(custom_unsupported()),
+            EpisodeSelection::Custom(_) => Err(CoreError::not_found(format!(
+                "a custom run has the one episode {CUSTOM_EPISODE_ID:?}, not {episode_id:?}"
+            ))),
         }
+    }
+
+    /// The episode a custom request describes, in a generated house: the start pose given or
+    /// drawn (seeded) among the navigable cells, each goal's satisfying objects looked up in the
+    /// house. Houses other than generated ones are `FailedPrecondition` (not supported yet).
+    pub fn custom_episode(
+        &self,
+        custom: &CustomEpisode,
+        max_steps: Option<u32>,
+    ) -> Result<Episode, CoreError> {
+        if custom.instruction.trim().is_empty() {
+            return Err(CoreError::invalid_argument("custom.instruction is empty"));
+        }
+        if custom.goals.is_empty() {
+            return Err(CoreError::invalid_argument(
+                "custom.goals is empty: give the object types that satisfy each subtask, so the \
+                 episode can be scored",
+            ));
+        }
+        let SceneSource::Generated {
+            seed,
+            rooms,
+            asset_split,
+        } = &custom.scene
+        else {
+            return Err(CoreError::new(
+                tpmddn_core::ErrorKind::FailedPrecondition,
+                "custom episodes run in generated houses only (custom.scene.generated) for now",
+            ));
+        };
+        let rooms = rooms.unwrap_or(4);
+        let split: AssetSplit = asset_split
+            .as_deref()
+            .unwrap_or("test")
+            .parse()
+            .map_err(|e| CoreError::invalid_argument(format!("custom.scene.asset_split: {e}")))?;
+        let house = EpisodeHouse::new(*seed, rooms, split);
+        let prepared = self
+            .houses
+            .house(&house, &self.agent)
+            .map_err(bench_error)?;
+        let start = match custom.start_pose {
+            Some(p) => {
+                if !p.is_finite() {
+                    return Err(CoreError::invalid_argument(
+                        "custom.start_pose is not finite",
+                    ));
+                }
+                p
+            }
+            None => random_start(&prepared.grid, custom.start_seed).ok_or_else(|| {
+                CoreError::invalid_argument(format!(
+                    "house {} has no navigable cell",
+                    house.house_id
+                ))
+            })?,
+        };
+        let mut subtasks = Vec::new();
+        for (i, goal) in custom.goals.iter().enumerate() {
+            let objects: Vec<TargetObject> = prepared
+                .scene
+                .objects
+                .iter()
+                .filter(|o| goal.object_types.contains(&o.object_type))
+                .map(|o| TargetObject {
+                    id: o.id,
+                    name: o.name.clone(),
+                    object_type: o.object_type.clone(),
+                    room_id: o.room_id.clone(),
+                })
+                .collect();
+            if objects.is_empty() {
+                return Err(CoreError::invalid_argument(format!(
+                    "custom.goals[{i}]: house {} holds no object of the types {:?}",
+                    house.house_id, goal.object_types
+                )));
+            }
+            subtasks.push(SubtaskSpec {
+                text: goal.text.clone(),
+                demand_id: format!("custom-{i}"),
+                object_types: goal.object_types.clone(),
+                objects,
+            });
+        }
+        Ok(Episode {
+            episode_id: CUSTOM_EPISODE_ID.to_string(),
+            split: "custom".to_string(),
+            start_room: prepared
+                .scene
+                .room_at(start.x, start.z)
+                .map(|r| r.id.clone())
+                .unwrap_or_default(),
+            house,
+            start_pose: start,
+            max_steps: max_steps.unwrap_or(DEFAULT_MAX_STEPS),
+            instruction: custom.instruction.clone(),
+            subtasks,
+            oracle_steps: 0,
+        })
     }
 
     /// The agent settings of `spec`'s method.
@@ -185,7 +293,7 @@ impl Executor {
         repeat: u32,
         events: Option<UnboundedSender<EpisodeEvent>>,
     ) -> Result<EpisodeOutcome, CoreError> {
-        let episode = self.episode(spec, episode_id)?;
+        let episode = &self.episode(spec, episode_id)?;
         let evaluator = self.evaluator(spec)?;
         match spec.method {
             Method::Random | Method::Oracle => {
@@ -287,11 +395,30 @@ impl Agent for Recording {
     }
 }
 
-fn custom_unsupported() -> CoreError {
-    CoreError::new(
-        tpmddn_core::ErrorKind::FailedPrecondition,
-        "custom episodes are not supported by this executor yet; submit dataset episodes",
-    )
+/// The id of a custom run's one episode.
+pub const CUSTOM_EPISODE_ID: &str = "custom";
+
+/// Len_max of a custom episode when the run gives none (the paper's 50).
+pub const DEFAULT_MAX_STEPS: u32 = 50;
+
+/// A navigable cell centre of `grid` drawn with `seed`, facing a multiple of 30°.
+fn random_start(grid: &tpmddn_simulator::nav::NavGrid, seed: u64) -> Option<AgentPose> {
+    use rand::{Rng, SeedableRng};
+    let free: Vec<(usize, usize)> = (0..grid.rows)
+        .flat_map(|r| (0..grid.cols).map(move |c| (c, r)))
+        .filter(|&(c, r)| grid.is_free(c, r))
+        .collect();
+    if free.is_empty() {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (c, r) = free[rng.random_range(0..free.len())];
+    let [x, z] = grid.center_of(c, r);
+    Some(AgentPose::new(
+        x,
+        z,
+        f64::from(rng.random_range(0..12u32)) * 30.0,
+    ))
 }
 
 fn bench_error(e: BenchError) -> CoreError {
@@ -341,7 +468,10 @@ impl RunExecutor for Executor {
             )));
         }
         match &spec.selection {
-            EpisodeSelection::Custom(_) => Err(custom_unsupported()),
+            EpisodeSelection::Custom(custom) => {
+                self.custom_episode(custom, spec.max_steps)?;
+                Ok(vec![CUSTOM_EPISODE_ID.to_string()])
+            }
             EpisodeSelection::Dataset {
                 split,
                 episode_ids,
@@ -394,6 +524,6 @@ impl RunExecutor for Executor {
             .houses
             .house(&episode.house, &self.agent)
             .map_err(bench_error)?;
-        picture::trajectory_picture(&house.scene, episode, run, max_side_px)
+        picture::trajectory_picture(&house.scene, &episode, run, max_side_px)
     }
 }

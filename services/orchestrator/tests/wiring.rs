@@ -390,3 +390,86 @@ async fn grpc_wiring_gives_the_in_process_results() {
         assert_eq!(actions, expected, "{}", l.episode_id);
     }
 }
+
+/// A custom episode (an instruction and its goals in a generated house) runs and is scored;
+/// malformed ones are refused before anything runs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn custom_episodes_run_in_generated_houses() {
+    use tpmddn_core::scene::SceneSource;
+    use tpmddn_orchestrator::executor::{CustomEpisode, CustomGoal};
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let services = local_services(&LocalConfig {
+        database_url: sqlite_url(&dir, "memory.db"),
+        model_dir,
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start");
+    let engine = Arc::new(SimulatorEngine::default());
+    let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "c/");
+    let custom = CustomEpisode {
+        instruction: "First, sit down somewhere soft to read; then put my groceries in the cold."
+            .into(),
+        scene: SceneSource::Generated {
+            seed: 11,
+            rooms: Some(4),
+            asset_split: Some("test".into()),
+        },
+        start_pose: None,
+        start_seed: 3,
+        goals: vec![
+            CustomGoal {
+                text: "sit down somewhere soft to read".into(),
+                object_types: vec!["Sofa".into(), "ArmChair".into(), "Bed".into()],
+            },
+            CustomGoal {
+                text: "put my groceries in the cold".into(),
+                object_types: vec!["Fridge".into()],
+            },
+        ],
+    };
+    let mut s = spec(Method::Awm);
+    s.selection = EpisodeSelection::Custom(custom.clone());
+    assert_eq!(
+        executor.resolve(&s).await.expect("resolves"),
+        vec!["custom".to_string()]
+    );
+    let out = executor.run_one(&s, "custom", 0, None).await.expect("runs");
+    let rec = &out.run.record;
+    assert!(rec.error.is_none(), "{:?}", rec.error);
+    assert_eq!(rec.subtasks.len(), 2);
+    assert!(rec.steps >= 1 && rec.steps <= 50);
+    assert_eq!(out.run.steps.len() as u32, rec.steps);
+    // The same request twice: the same episode (the start is drawn from start_seed).
+    let again = executor.run_one(&s, "custom", 0, None).await.expect("runs");
+    assert_eq!(again.run.record.start_pose, rec.start_pose);
+
+    let refused = |c: CustomEpisode| {
+        let mut s = spec(Method::Awm);
+        s.selection = EpisodeSelection::Custom(c);
+        s
+    };
+    let mut no_goals = custom.clone();
+    no_goals.goals.clear();
+    let e = executor
+        .resolve(&refused(no_goals))
+        .await
+        .expect_err("no goals");
+    assert_eq!(e.kind, ErrorKind::InvalidArgument);
+    let mut absent = custom.clone();
+    absent.goals[1].object_types = vec!["Toaster".into(), "NoSuchType".into()];
+    absent.goals[0].object_types = vec!["NoSuchType".into()];
+    let e = executor
+        .resolve(&refused(absent))
+        .await
+        .expect_err("absent types");
+    assert_eq!(e.kind, ErrorKind::InvalidArgument);
+    assert!(e.message.contains("goals[0]"), "{}", e.message);
+    let mut ithor = custom;
+    ithor.scene = SceneSource::Ithor {
+        scene: "FloorPlan1".into(),
+    };
+    let e = executor.resolve(&refused(ithor)).await.expect_err("iTHOR");
+    assert_eq!(e.kind, ErrorKind::FailedPrecondition);
+}
