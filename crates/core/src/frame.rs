@@ -121,7 +121,16 @@ impl Frame {
                 self.intrinsics.width, self.intrinsics.height, self.width, self.height
             )));
         }
-        if let Some(i) = self.depth_m.iter().position(|d| !d.is_finite() || *d < 0.0) {
+        // Finite and >= 0 is `0 <= d < inf` (NaN fails it); a branch-free pass first, the
+        // position of the first bad value only when there is one.
+        let bad = self
+            .depth_m
+            .iter()
+            .fold(false, |acc, &d| acc | !(0.0..f32::INFINITY).contains(&d));
+        if let Some(i) = bad
+            .then(|| self.depth_m.iter().position(|d| !d.is_finite() || *d < 0.0))
+            .flatten()
+        {
             return Err(CoreError::invalid_argument(format!(
                 "depth at pixel (col {}, row {}) is {} (must be finite and >= 0)",
                 i % self.width as usize,

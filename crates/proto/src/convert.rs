@@ -298,18 +298,18 @@ impl From<pb::Intrinsics> for Intrinsics {
 
 /// Little-endian bytes of f32 values.
 pub fn f32_to_le_bytes(values: &[f32]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(values.len() * 4);
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
+    let mut out = vec![0u8; values.len() * 4];
+    for (chunk, v) in out.chunks_exact_mut(4).zip(values) {
+        chunk.copy_from_slice(&v.to_le_bytes());
     }
     out
 }
 
 /// Little-endian bytes of u32 values.
 pub fn u32_to_le_bytes(values: &[u32]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(values.len() * 4);
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
+    let mut out = vec![0u8; values.len() * 4];
+    for (chunk, v) in out.chunks_exact_mut(4).zip(values) {
+        chunk.copy_from_slice(&v.to_le_bytes());
     }
     out
 }
