@@ -144,23 +144,32 @@ async fn run_method(
     }
     drop(tx);
     let mut results: BTreeMap<usize, EpisodeOutcome> = BTreeMap::new();
+    let mut failures = 0usize;
     let mut first_error = None;
     while let Some((i, out)) = rx.recv().await {
-        match out {
-            Ok(o) => {
-                results.insert(i, o);
-            }
+        let o = match out {
+            Ok(o) => o,
             Err(e) => {
-                tracing::error!(episode = %ids[i % ids.len()], "episode could not run: {e}");
+                // Recorded as failed with its cause; the run goes on.
+                let id = &ids[i % ids.len()];
+                tracing::error!(episode = %id, "episode could not run: {e}");
+                failures += 1;
+                let run = executor.failed_run(spec, id, (i / ids.len()) as u32, &e);
                 first_error.get_or_insert(e);
+                EpisodeOutcome {
+                    run,
+                    stats: crate::agent::TempoStats::default(),
+                }
             }
-        }
+        };
+        results.insert(i, o);
         on_episode(spec.method, results.len(), total);
     }
     while workers.join_next().await.is_some() {}
-    if results.is_empty()
+    if failures == results.len()
         && let Some(e) = first_error
     {
+        // Nothing ran at all: a setup problem, not an agent's.
         return Err(e);
     }
     Ok(results.into_values().collect())

@@ -16,6 +16,7 @@ use tpmddn_bench::episode::{Dataset, Episode, EpisodeHouse, SubtaskSpec, TargetO
 use tpmddn_bench::error::BenchError;
 use tpmddn_bench::eval::{EvalSettings, Evaluator};
 use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
+use tpmddn_bench::record::{EpisodeRecord, StopReason};
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
 use tpmddn_core::perception::MappingSettings;
 use tpmddn_core::ports::Simulator;
@@ -283,6 +284,56 @@ impl Executor {
             },
         )
         .map_err(|e| CoreError::invalid_argument(e.to_string()))
+    }
+
+    /// The record of an episode of `spec` that could not be run at all: stop reason `Error`,
+    /// the cause in `error`, nothing scored.
+    pub fn failed_run(
+        &self,
+        spec: &RunSpec,
+        episode_id: &str,
+        repeat: u32,
+        error: &CoreError,
+    ) -> EpisodeRun {
+        let episode = self.episode(spec, episode_id).ok();
+        EpisodeRun {
+            record: EpisodeRecord {
+                episode_id: episode_id.to_string(),
+                repeat,
+                agent: spec.method.name().to_string(),
+                house_id: episode
+                    .as_ref()
+                    .map(|e| e.house.house_id.clone())
+                    .unwrap_or_default(),
+                instruction: episode
+                    .as_ref()
+                    .map(|e| e.instruction.clone())
+                    .unwrap_or_default(),
+                stop_reason: StopReason::Error,
+                success: false,
+                steps: 0,
+                max_steps: spec
+                    .max_steps
+                    .or(episode.as_ref().map(|e| e.max_steps))
+                    .unwrap_or(DEFAULT_MAX_STEPS),
+                panoramas: 0,
+                path_length_m: 0.0,
+                subtasks: Vec::new(),
+                isr: 0.0,
+                ispl: 0.0,
+                wall_time_s: 0.0,
+                start_pose: episode
+                    .as_ref()
+                    .map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
+                actions: Vec::new(),
+                error: Some(error.to_string()),
+            },
+            subtasks: Vec::new(),
+            steps: Vec::new(),
+            status_events: Vec::new(),
+            targets: Vec::new(),
+            usage: ReasonerUsage::default(),
+        }
     }
 
     /// Runs one episode of `spec` and returns the outcome with the tempo counters.
