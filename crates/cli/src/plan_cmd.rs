@@ -14,10 +14,11 @@ use tpmddn_planner::AffordancePlanner;
 use tpmddn_planner::execute::{ExecutionEnd, ExecutionLimits, execute};
 use tpmddn_planner::ground_truth::ground_truth_grid;
 use tpmddn_planner::picture::plan_png;
-use tpmddn_planner::tasks::{choose_hidden_obstacle, sample_tasks};
+use tpmddn_planner::tasks::{Task, choose_hidden_obstacle, nearest_object_task, sample_tasks};
 use tpmddn_planner::{PlanReport, Sampling};
 use tpmddn_simulator::SimulatorEngine;
 use tpmddn_simulator::catalogue::AssetSplit;
+use tpmddn_simulator::engine::PreparedHouse;
 
 /// What the planner's grid is, as printed.
 const GRID_SOURCE: &str = "the simulator's ground-truth navigable grid (made conservative by half a cell; MASMap's grids replace it when mapping lands)";
@@ -63,9 +64,68 @@ pub struct PlanEvalArgs {
     /// trajectory) into this folder.
     #[arg(long)]
     pictures: Option<PathBuf>,
+    /// Plan in the episodes of this dataset split instead (`train`, `val`, `test`, `test-long`):
+    /// from each episode's start to each subtask's nearest satisfying object; `--episodes`
+    /// then counts dataset episodes and `--split`, `--houses`, `--seed` are not used.
+    #[arg(long)]
+    dataset_split: Option<String>,
+    /// The dataset folder (with `--dataset-split`).
+    #[arg(long, env = "TPMDDN_DATASET_DIR", default_value = "data/tpmddn-v1")]
+    data: PathBuf,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// The houses to plan in and their tasks: generated houses with random tasks, or the
+/// episodes of a dataset split with one task a subtask.
+fn batches(
+    args: &PlanEvalArgs,
+    engine: &SimulatorEngine,
+    agent: &AgentConfig,
+) -> anyhow::Result<Vec<(u64, SceneSource, Arc<PreparedHouse>, Vec<Task>, usize)>> {
+    let mut out = Vec::new();
+    if let Some(name) = &args.dataset_split {
+        let path = tpmddn_bench::generate::split_path(&args.data, name);
+        let split = tpmddn_bench::Split::load(
+            &path,
+            tpmddn_simulator::Catalogue::embedded().object_types(),
+        )
+        .with_context(|| format!("loading split {name:?} from {}", path.display()))?;
+        for ep in split.episodes.iter().take(args.episodes) {
+            let source = ep.house.scene_source();
+            let house = engine
+                .prepare(&source, agent)
+                .map_err(|e| anyhow::anyhow!("episode {}: {e}", ep.episode_id))?;
+            let tasks: Vec<Task> = ep
+                .subtasks
+                .iter()
+                .filter_map(|s| {
+                    let ids: Vec<u32> = s.objects.iter().map(|o| o.id).collect();
+                    nearest_object_task(&house, ep.start_pose, &ids)
+                })
+                .collect();
+            let n = tasks.len();
+            out.push((ep.house.seed, source, house, tasks, n));
+        }
+        return Ok(out);
+    }
+    let per_house = args.episodes.div_ceil(args.houses as usize);
+    for h in 0..args.houses {
+        let seed = args.seed + h;
+        let source = SceneSource::Generated {
+            seed,
+            rooms: None,
+            asset_split: Some(args.split.to_string()),
+        };
+        let house = engine
+            .prepare(&source, agent)
+            .map_err(|e| anyhow::anyhow!("house {seed}: {e}"))?;
+        let grid = ground_truth_grid(&house, agent.radius_m, args.cell_m, &[]);
+        let tasks = sample_tasks(&house, agent, &grid, per_house * 4, seed ^ 0x5EED);
+        out.push((seed, source, house, tasks, per_house));
+    }
+    Ok(out)
 }
 
 pub fn run(command: PlanCommand) -> anyhow::Result<()> {
@@ -115,24 +175,14 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.pictures {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let per_house = args.episodes.div_ceil(args.houses as usize);
     let planner = AffordancePlanner;
     let mut t = Totals::default();
-    for h in 0..args.houses {
-        let seed = args.seed + h;
-        let source = SceneSource::Generated {
-            seed,
-            rooms: None,
-            asset_split: Some(args.split.to_string()),
-        };
-        let house = engine
-            .prepare(&source, &agent)
-            .map_err(|e| anyhow::anyhow!("house {seed}: {e}"))?;
+    let by_dataset = args.dataset_split.is_some();
+    for (seed, source, house, tasks, per_house) in batches(&args, &engine, &agent)? {
         let grid = ground_truth_grid(&house, agent.radius_m, args.cell_m, &[]);
         let mut done = 0usize;
-        let tasks = sample_tasks(&house, &agent, &grid, per_house * 4, seed ^ 0x5EED);
         for task in tasks {
-            if done == per_house || t.episodes as usize == args.episodes {
+            if done == per_house || (!by_dataset && t.episodes as usize == args.episodes) {
                 break;
             }
             if !task.reachable {
@@ -238,6 +288,7 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
     let plan_ms_max = t.plan_ms.iter().copied().fold(0.0, f64::max);
     if args.json {
         return crate::print_json(&json!({
+            "dataset_split": args.dataset_split,
             "reach_rate": reach_rate,
             "collisions": t.collisions,
             "plan_ms_mean": plan_ms_mean,
@@ -264,15 +315,22 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
             "planner_grid": GRID_SOURCE,
         }));
     }
-    println!(
-        "plan eval: {} episodes in {} generated {} houses (seeds {}..={}), cell {} m",
-        t.episodes,
-        args.houses,
-        args.split,
-        args.seed,
-        args.seed + args.houses - 1,
-        args.cell_m
-    );
+    match &args.dataset_split {
+        Some(name) => println!(
+            "plan eval: {} tasks (each subtask's nearest satisfying object from the start) of the \
+             first {} episodes of split {name}, cell {} m",
+            t.episodes, args.episodes, args.cell_m
+        ),
+        None => println!(
+            "plan eval: {} episodes in {} generated {} houses (seeds {}..={}), cell {} m",
+            t.episodes,
+            args.houses,
+            args.split,
+            args.seed,
+            args.seed + args.houses - 1,
+            args.cell_m
+        ),
+    }
     println!("planner grid: {GRID_SOURCE}");
     if args.hidden_obstacles {
         println!(

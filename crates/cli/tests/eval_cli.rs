@@ -160,3 +160,43 @@ fn stats_and_eval_commands_print_the_table_columns() {
         .unwrap();
     assert!(!bad.status.success());
 }
+
+#[test]
+fn plan_eval_on_dataset_episodes_reaches_every_subtask_without_collisions() {
+    if test_split().is_none() {
+        return;
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
+        .args([
+            "plan",
+            "eval",
+            "--dataset-split",
+            "val",
+            "--episodes",
+            "3",
+            "--json",
+        ])
+        .arg("--data")
+        .arg(data_dir())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Three val episodes of three subtasks each, one task a subtask.
+    assert_eq!(v["episodes"], 9);
+    assert_eq!(v["collisions"], 0);
+    assert!(v["reach_rate"].as_f64().unwrap() >= 0.99, "{v}");
+    assert_eq!(v["dataset_split"], "val");
+    let bad = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
+        .args(["plan", "eval", "--dataset-split", "nope", "--episodes", "1"])
+        .arg("--data")
+        .arg(data_dir())
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("nope"));
+}

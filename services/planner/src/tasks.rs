@@ -98,6 +98,53 @@ pub fn sample_tasks(
     out
 }
 
+/// The task of going from `start` to the object `object_id` of `house`, with its
+/// reachability judged as [`sample_tasks`] does; `None` for an unknown object.
+pub fn task_to_object(house: &PreparedHouse, start: AgentPose, object_id: u32) -> Option<Task> {
+    let o = house.scene.object(object_id)?;
+    let object_xz = [o.center[0], o.center[2]];
+    let reachable = house
+        .grid
+        .nearest_free(object_xz[0], object_xz[1], EPSILON_DIS_M)
+        .is_some_and(|(c, r)| {
+            house
+                .grid
+                .geodesic_distance([start.x, start.z], house.grid.center_of(c, r))
+                .is_some()
+        });
+    Some(Task {
+        start,
+        object_id: o.id,
+        object_type: o.object_type.clone(),
+        object_xz,
+        reachable,
+    })
+}
+
+/// Of `object_ids`, the task to the object nearest `start` along the navigable grid (the
+/// nearest reachable one; an unreachable one when none is).
+pub fn nearest_object_task(
+    house: &PreparedHouse,
+    start: AgentPose,
+    object_ids: &[u32],
+) -> Option<Task> {
+    let geodesic = |t: &Task| {
+        house
+            .grid
+            .nearest_free(t.object_xz[0], t.object_xz[1], EPSILON_DIS_M)
+            .and_then(|(c, r)| {
+                house
+                    .grid
+                    .geodesic_distance([start.x, start.z], house.grid.center_of(c, r))
+            })
+            .unwrap_or(f64::INFINITY)
+    };
+    object_ids
+        .iter()
+        .filter_map(|&id| task_to_object(house, start, id))
+        .min_by(|a, b| geodesic(a).total_cmp(&geodesic(b)))
+}
+
 /// An object to hide from the planner for `task`: a blocking object (not the target, not what
 /// the target rests on) whose absence from the grid sends the planner's path through the
 /// object's real footprint, preferring objects near the straight line from the start to the
