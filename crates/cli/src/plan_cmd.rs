@@ -77,13 +77,16 @@ pub struct PlanEvalArgs {
     json: bool,
 }
 
+/// One house to plan in: its seed, scene source, prepared house, tasks and how many to run.
+type Batch = (u64, SceneSource, Arc<PreparedHouse>, Vec<Task>, usize);
+
 /// The houses to plan in and their tasks: generated houses with random tasks, or the
 /// episodes of a dataset split with one task a subtask.
 fn batches(
     args: &PlanEvalArgs,
     engine: &SimulatorEngine,
     agent: &AgentConfig,
-) -> anyhow::Result<Vec<(u64, SceneSource, Arc<PreparedHouse>, Vec<Task>, usize)>> {
+) -> anyhow::Result<Vec<Batch>> {
     let mut out = Vec::new();
     if let Some(name) = &args.dataset_split {
         let path = tpmddn_bench::generate::split_path(&args.data, name);
