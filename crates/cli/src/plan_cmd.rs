@@ -26,18 +26,27 @@ const GRID_SOURCE: &str = "the simulator's ground-truth navigable grid (made con
 /// Planner commands.
 #[derive(Debug, Subcommand)]
 pub enum PlanCommand {
-    /// Plan from random navigable starts to random objects (the nearest navigable cell within
-    /// 1.5 m of each) in generated houses, execute in the simulator with the Adaptive Error
-    /// Corrector, and print the reach rate, collisions and mean planning time.
+    /// Plan from each dataset episode's start to each subtask's nearest satisfying object (or,
+    /// with `--generated`, from random starts to random objects in generated houses), execute
+    /// in the simulator with the Adaptive Error Corrector, and print the reach rate,
+    /// collisions and mean planning time.
     Eval(PlanEvalArgs),
 }
 
 /// Settings of `tpmddn plan eval`.
 #[derive(Debug, Args)]
 pub struct PlanEvalArgs {
-    /// Asset split of the generated houses (train, val, test).
+    /// The dataset split whose episodes are planned in (`train`, `val`, `test`, `test-long`):
+    /// from each episode's start to each subtask's nearest satisfying object.
     #[arg(long, default_value = "val")]
-    split: AssetSplit,
+    split: String,
+    /// Plan in generated houses of `--asset-split` instead, from random starts to random
+    /// objects (`--houses`, `--seed`; `--episodes` then counts tasks).
+    #[arg(long)]
+    generated: bool,
+    /// Asset split of the generated houses (train, val, test), with `--generated`.
+    #[arg(long, default_value = "val")]
+    asset_split: AssetSplit,
     /// Number of generated houses (seeds `seed`, `seed + 1`, ...).
     #[arg(long, default_value_t = 10)]
     houses: u64,
@@ -64,12 +73,7 @@ pub struct PlanEvalArgs {
     /// trajectory) into this folder.
     #[arg(long)]
     pictures: Option<PathBuf>,
-    /// Plan in the episodes of this dataset split instead (`train`, `val`, `test`, `test-long`):
-    /// from each episode's start to each subtask's nearest satisfying object; `--episodes`
-    /// then counts dataset episodes and `--split`, `--houses`, `--seed` are not used.
-    #[arg(long)]
-    dataset_split: Option<String>,
-    /// The dataset folder (with `--dataset-split`).
+    /// The dataset folder.
     #[arg(long, env = "TPMDDN_DATASET_DIR", default_value = "data/tpmddn-v1")]
     data: PathBuf,
     /// Print the result as JSON.
@@ -88,7 +92,8 @@ fn batches(
     agent: &AgentConfig,
 ) -> anyhow::Result<Vec<Batch>> {
     let mut out = Vec::new();
-    if let Some(name) = &args.dataset_split {
+    if !args.generated {
+        let name = &args.split;
         let path = tpmddn_bench::generate::split_path(&args.data, name);
         let split = tpmddn_bench::Split::load(
             &path,
@@ -119,7 +124,7 @@ fn batches(
         let source = SceneSource::Generated {
             seed,
             rooms: None,
-            asset_split: Some(args.split.to_string()),
+            asset_split: Some(args.asset_split.to_string()),
         };
         let house = engine
             .prepare(&source, agent)
@@ -180,7 +185,7 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
     }
     let planner = AffordancePlanner;
     let mut t = Totals::default();
-    let by_dataset = args.dataset_split.is_some();
+    let by_dataset = !args.generated;
     for (seed, source, house, tasks, per_house) in batches(&args, &engine, &agent)? {
         let grid = ground_truth_grid(&house, agent.radius_m, args.cell_m, &[]);
         let mut done = 0usize;
@@ -291,7 +296,7 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
     let plan_ms_max = t.plan_ms.iter().copied().fold(0.0, f64::max);
     if args.json {
         return crate::print_json(&json!({
-            "dataset_split": args.dataset_split,
+            "dataset_split": (!args.generated).then_some(&args.split),
             "reach_rate": reach_rate,
             "collisions": t.collisions,
             "plan_ms_mean": plan_ms_mean,
@@ -311,14 +316,16 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
             "skipped_no_hidden_obstacle": t.skipped_no_hidden,
             "block_correct": settings.block_correct,
             "beyond_correct": settings.beyond_correct,
-            "split": args.split.to_string(),
+            "split": args.split,
+            "asset_split": args.asset_split.to_string(),
+            "generated": args.generated,
             "houses": args.houses,
             "seed": args.seed,
             "cell_m": args.cell_m,
             "planner_grid": GRID_SOURCE,
         }));
     }
-    match &args.dataset_split {
+    match (!args.generated).then_some(&args.split) {
         Some(name) => println!(
             "plan eval: {} tasks (each subtask's nearest satisfying object from the start) of the \
              first {} episodes of split {name}, cell {} m",
@@ -328,7 +335,7 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
             "plan eval: {} episodes in {} generated {} houses (seeds {}..={}), cell {} m",
             t.episodes,
             args.houses,
-            args.split,
+            args.asset_split,
             args.seed,
             args.seed + args.houses - 1,
             args.cell_m

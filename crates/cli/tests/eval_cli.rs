@@ -170,7 +170,7 @@ fn plan_eval_on_dataset_episodes_reaches_every_subtask_without_collisions() {
         .args([
             "plan",
             "eval",
-            "--dataset-split",
+            "--split",
             "val",
             "--episodes",
             "3",
@@ -192,7 +192,7 @@ fn plan_eval_on_dataset_episodes_reaches_every_subtask_without_collisions() {
     assert!(v["reach_rate"].as_f64().unwrap() >= 0.99, "{v}");
     assert_eq!(v["dataset_split"], "val");
     let bad = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
-        .args(["plan", "eval", "--dataset-split", "nope", "--episodes", "1"])
+        .args(["plan", "eval", "--split", "nope", "--episodes", "1"])
         .arg("--data")
         .arg(data_dir())
         .output()
