@@ -137,15 +137,12 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             noise_seed: args.seed,
         };
         let engine = Arc::new(SimulatorEngine::default());
-        let (services, simulator): (_, Arc<dyn tpmddn_core::ports::Simulator>) = match args.wiring {
-            Wiring::InProcess => (local_services(&config).await, engine.clone()),
-            Wiring::Grpc => match loopback_services(&config).await {
-                Ok((s, sim)) => (Ok(s), sim),
-                Err(e) => (Err(e), engine.clone()),
-            },
-        };
-        let services =
-            services.with_context(|| format!("starting the services over {database_url}"))?;
+        let in_process: Arc<dyn tpmddn_core::ports::Simulator> = engine.clone();
+        let (services, simulator) = match args.wiring {
+            Wiring::InProcess => local_services(&config).await.map(|s| (s, in_process)),
+            Wiring::Grpc => loopback_services(&config).await,
+        }
+        .with_context(|| format!("starting the services over {database_url}"))?;
         let run_prefix = format!("bench-{}/", std::process::id());
         let executor = Arc::new(
             Executor::new(dataset, simulator, engine, services, run_prefix)

@@ -86,11 +86,9 @@ pub fn validate_frames(frames: &[Frame]) -> Result<(), CoreError> {
         )));
     }
     for (i, f) in frames.iter().enumerate() {
-        if !frame_looks_valid(f) {
-            // The slow path names the problem (and catches anything the fast check does not).
-            f.validate()
-                .map_err(|e| CoreError::invalid_argument(format!("frames[{i}]: {}", e.message)))?;
-        }
+        // One branch-free pass over the depth; the problem is named only when there is one.
+        f.validate()
+            .map_err(|e| CoreError::invalid_argument(format!("frames[{i}]: {}", e.message)))?;
         let k = &f.intrinsics;
         let finite = [k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite());
         if !finite || k.fx <= 0.0 || k.fy <= 0.0 {
@@ -106,28 +104,6 @@ pub fn validate_frames(frames: &[Frame]) -> Result<(), CoreError> {
         }
     }
     Ok(())
-}
-
-/// What [`Frame::validate`] checks (buffer sizes agree with the shape and the intrinsics, depth
-/// finite and >= 0), as one branch-free pass over the depth that the compiler vectorises;
-/// `false` sends the frame to [`Frame::validate`] for the message.
-fn frame_looks_valid(f: &Frame) -> bool {
-    let pixels = f.width as usize * f.height as usize;
-    if pixels == 0
-        || f.rgb.len() != pixels * 3
-        || f.depth_m.len() != pixels
-        || f.instance.len() != pixels
-        || f.intrinsics.width != f.width
-        || f.intrinsics.height != f.height
-    {
-        return false;
-    }
-    // Finite and >= 0 is `0 <= d < inf` (NaN fails both comparisons; -0.0 passes, as in
-    // `Frame::validate`).
-    let bad = f.depth_m.iter().fold(0u32, |acc, &d| {
-        acc | u32::from(!(0.0..f32::INFINITY).contains(&d))
-    });
-    bad == 0
 }
 
 /// Checks a detector's answer against the frames (a remote detector can send anything).

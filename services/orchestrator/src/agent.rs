@@ -233,7 +233,6 @@ pub struct TempoAgent {
     usage: ReasonerUsage,
     stats: TempoStats,
     ddn_types: Vec<String>,
-    done_spots: Vec<[f64; 2]>,
     start: Option<AgentPose>,
 }
 
@@ -268,7 +267,6 @@ impl TempoAgent {
             usage: ReasonerUsage::default(),
             stats: TempoStats::default(),
             ddn_types: Vec::new(),
-            done_spots: Vec::new(),
             start: None,
         }
     }
@@ -293,8 +291,8 @@ impl TempoAgent {
         &self.subtasks
     }
 
-    /// The steps seen so far (the last action's outcome is only seen at the next act; the
-    /// runner completes the trajectory from the evaluator's record).
+    /// Every step of the current episode with its feedback, pose, tempo and subtask (the last
+    /// one is seen by [`Agent::finish`]).
     pub fn steps(&self) -> &[StepRecord] {
         &self.steps
     }
@@ -317,11 +315,6 @@ impl TempoAgent {
     /// Tempo counters of the current episode.
     pub fn stats(&self) -> &TempoStats {
         &self.stats
-    }
-
-    /// The tempo and subtask of the last action chosen (for completing the trajectory).
-    pub fn last_choice(&self) -> Option<(Action, Tempo, u32)> {
-        self.last_choice
     }
 
     fn emit(&self, event: EpisodeEvent) {
@@ -428,7 +421,13 @@ impl TempoAgent {
             )
             .await
             .map_err(err)?;
-        let mut grid = tpmddn_planner::planning_grid_from_mapped(&grids).map_err(err)?;
+        // What earlier failures revealed stays marked (the corrector's marks).
+        let mut grid = tpmddn_planner::mapped::planning_grid_with_failures(
+            &grids,
+            &self.failures,
+            &self.settings.planner,
+        )
+        .map_err(err)?;
         if let Some(g) = grid.as_mut() {
             // The floor round the places the agent stood is below its camera's view: unseen
             // but not an obstacle as far as the agent knows (the corrector handles surprises).
@@ -438,16 +437,6 @@ impl TempoAgent {
                 stood.push([start.x, start.z]);
             }
             fill_unknown_near(g, &stood, self.settings.blind_radius_m);
-            // What earlier failures revealed stays marked (the corrector's marks).
-            for f in &self.failures {
-                tpmddn_planner::corrector::mark_failure(
-                    g,
-                    &f.pose,
-                    f.action,
-                    f.feedback,
-                    &self.settings.planner,
-                );
-            }
         }
         self.grid = grid;
         Ok(())
@@ -705,9 +694,6 @@ impl TempoAgent {
     async fn declare_done(&mut self, step: u32) -> Result<Decision, BenchError> {
         if let Some(t) = self.target.clone() {
             self.set_done(t.subtask_index, step).await?;
-        }
-        if let Some(spot) = self.target.as_ref().map(|t| t.position) {
-            self.done_spots.push(spot);
         }
         self.end_target(TargetFeedback::Success, step).await?;
         Ok(self.choose(Action::Done, Tempo::Fast))
@@ -1016,7 +1002,6 @@ impl Agent for TempoAgent {
         self.judgements.clear();
         self.usage = ReasonerUsage::default();
         self.stats = TempoStats::default();
-        self.done_spots.clear();
         let bank = &self.services.bank;
         // A leftover of an interrupted earlier attempt of the same episode is replaced.
         match bank.delete_episode(&self.episode_key).await {

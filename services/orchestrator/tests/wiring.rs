@@ -12,14 +12,11 @@ use tokio::net::TcpListener;
 use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_core::ErrorKind;
-use tpmddn_core::decision::{CallLog, Reasoner};
+use tpmddn_core::decision::Reasoner;
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::runs::RunStore;
-use tpmddn_decision::{
-    DecisionService, EmbeddedBackend, EmbeddedConfig, MemoryBankStore, ModelFiles,
-};
-use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
+use tpmddn_decision::ModelFiles;
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::Method;
 use tpmddn_orchestrator::agent::Services;
@@ -27,7 +24,7 @@ use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
 use tpmddn_orchestrator::executor::{EpisodeSelection, RunExecutor, RunSpec, Tempo};
 use tpmddn_orchestrator::runner::Executor;
-use tpmddn_orchestrator::wiring::{LocalConfig, local_services};
+use tpmddn_orchestrator::wiring::{LocalConfig, local_mapper, local_reasoner, local_services};
 use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
 use tpmddn_proto::decision::{DecisionClient, decision_router};
 use tpmddn_proto::mapping::{MappingClient, mapping_router};
@@ -226,26 +223,14 @@ async fn grpc_wiring_gives_the_in_process_results() {
             .0,
     )
     .await;
+    // The mapping and decision servers each open their own connection to the shared bank.
     let mapping_bank: Arc<dyn MemoryBank> =
         Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
-    let noise = NoisyDetector::new(NoiseConfig::default());
-    let mapper = Arc::new(MappingEngine::new(mapping_bank).with_detector(NOISY, Arc::new(noise)));
+    let mapper = local_mapper(mapping_bank, 0);
     let map_addr = serve(mapping_router(mapper).await.expect("mapping router").0).await;
     let decision_bank: Arc<dyn MemoryBank> =
         Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
-    let log: Arc<dyn CallLog> = Arc::new(MemoryBankStore::new(decision_bank));
-    let embedded = EmbeddedBackend::load(
-        EmbeddedConfig {
-            model_dir,
-            ..EmbeddedConfig::default()
-        },
-        log,
-    )
-    .expect("the embedded reasoner loads");
-    let decision = Arc::new(DecisionService::new(
-        tpmddn_decision::embedded::BACKEND_NAME,
-        Arc::new(embedded),
-    ));
+    let decision = local_reasoner(decision_bank, model_dir).expect("the embedded reasoner loads");
     let dec_addr = serve(decision_router(decision).await.expect("decision router").0).await;
     let plan_addr = serve(
         planner_router(

@@ -17,8 +17,7 @@ use tpmddn_core::planning::{
     PlannerSettings, PlanningGrid,
 };
 
-use crate::corrector::mark_failure;
-use crate::mapped::planning_grid_from_mapped;
+use crate::mapped::planning_grid_with_failures;
 use crate::planner::AffordancePlanner;
 
 /// The affordance planner over the episode grids a [`Mapper`] serves.
@@ -49,13 +48,7 @@ impl MappedPlanner {
             .mapper
             .grids(episode_id, &[GridLayer::Navigable, GridLayer::Obstacle])
             .await?;
-        let mut grid = planning_grid_from_mapped(&grids)?;
-        if let Some(g) = grid.as_mut() {
-            for f in history {
-                mark_failure(g, &f.pose, f.action, f.feedback, settings);
-            }
-        }
-        Ok(grid)
+        planning_grid_with_failures(&grids, history, settings)
     }
 }
 
@@ -170,7 +163,9 @@ mod tests {
             asked: Mutex::new(Vec::new()),
         });
         let planner = MappedPlanner::new(mapper.clone());
-        let inline = planning_grid_from_mapped(&room()).ok().flatten();
+        let inline = crate::mapped::planning_grid_from_mapped(&room())
+            .ok()
+            .flatten();
         let from_bank = planner.plan(request("e1", None)).await.expect("plans");
         let direct = AffordancePlanner
             .plan(request("e1", inline))

@@ -8,7 +8,9 @@
 
 use tpmddn_core::CoreError;
 use tpmddn_core::perception::{Grid, GridCells, GridLayer};
-use tpmddn_core::planning::{GridCell, GridGeometry, PlanningGrid};
+use tpmddn_core::planning::{FailureEvent, GridCell, GridGeometry, PlannerSettings, PlanningGrid};
+
+use crate::corrector::mark_failure;
 
 /// The planning grid of MASMap `grids` (which must hold a `Navigable` and an `Obstacle` layer
 /// of one geometry); `Ok(None)` when `grids` is empty (nothing mapped yet), `InvalidArgument`
@@ -65,6 +67,22 @@ pub fn planning_grid_from_mapped(grids: &[Grid]) -> Result<Option<PlanningGrid>,
         })
         .collect();
     PlanningGrid::new(geometry, cells).map(Some)
+}
+
+/// [`planning_grid_from_mapped`] with the failures of `history` marked on it as the Adaptive
+/// Error Corrector marks them (what they revealed stays on every later grid of the episode).
+pub fn planning_grid_with_failures(
+    grids: &[Grid],
+    history: &[FailureEvent],
+    settings: &PlannerSettings,
+) -> Result<Option<PlanningGrid>, CoreError> {
+    let mut grid = planning_grid_from_mapped(grids)?;
+    if let Some(g) = grid.as_mut() {
+        for f in history {
+            mark_failure(g, &f.pose, f.action, f.feedback, settings);
+        }
+    }
+    Ok(grid)
 }
 
 #[cfg(test)]
