@@ -421,13 +421,7 @@ impl TempoAgent {
             )
             .await
             .map_err(err)?;
-        // What earlier failures revealed stays marked (the corrector's marks).
-        let mut grid = tpmddn_planner::mapped::planning_grid_with_failures(
-            &grids,
-            &self.failures,
-            &self.settings.planner,
-        )
-        .map_err(err)?;
+        let mut grid = tpmddn_planner::planning_grid_from_mapped(&grids).map_err(err)?;
         if let Some(g) = grid.as_mut() {
             // The floor round the places the agent stood is below its camera's view: unseen
             // but not an obstacle as far as the agent knows (the corrector handles surprises).
@@ -437,6 +431,8 @@ impl TempoAgent {
                 stood.push([start.x, start.z]);
             }
             fill_unknown_near(g, &stood, self.settings.blind_radius_m);
+            // What earlier failures revealed stays marked (the corrector's marks), last.
+            tpmddn_planner::mapped::mark_failures(g, &self.failures, &self.settings.planner);
         }
         self.grid = grid;
         Ok(())

@@ -78,11 +78,22 @@ pub fn planning_grid_with_failures(
 ) -> Result<Option<PlanningGrid>, CoreError> {
     let mut grid = planning_grid_from_mapped(grids)?;
     if let Some(g) = grid.as_mut() {
-        for f in history {
-            mark_failure(g, &f.pose, f.action, f.feedback, settings);
-        }
+        mark_failures(g, history, settings);
     }
     Ok(grid)
+}
+
+/// Marks the failures of `history` on `grid` as the Adaptive Error Corrector marks them
+/// (obstacle cells ahead of a blocked move, unknown cells where the body would not fit). Mark
+/// last: whatever else edits the grid afterwards could undo the marks.
+pub fn mark_failures(
+    grid: &mut PlanningGrid,
+    history: &[FailureEvent],
+    settings: &PlannerSettings,
+) {
+    for f in history {
+        mark_failure(grid, &f.pose, f.action, f.feedback, settings);
+    }
 }
 
 #[cfg(test)]
