@@ -77,19 +77,27 @@ pub struct SplitSettings {
     pub demand_pool: String,
 }
 
-/// Which generated house an episode is in.
+/// Which house an episode is in: a generated house (every dataset episode), or for a custom
+/// episode any other scene the simulator opens (a house JSON, an iTHOR room) in `scene`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EpisodeHouse {
-    /// The house id (`procthor-gen-v1-s300001-r3-test`).
+    /// The house id (`procthor-gen-v1-s300001-r3-test`; for a `scene`, the simulator's house
+    /// id: the house JSON's name, the iTHOR scene name).
     pub house_id: String,
-    /// The generator version.
+    /// The generator version (0 for a `scene`).
     pub generator_version: u32,
-    /// The generator seed.
+    /// The generator seed (0 for a `scene`).
     pub seed: u64,
     /// Number of rooms.
     pub rooms: u32,
-    /// ProcTHOR asset split (`train`, `val`, `test`).
+    /// ProcTHOR asset split (`train`, `val`, `test`; empty for a `scene`).
     pub asset_split: String,
+    /// The scene of a house that is not generated from `seed`, `rooms` and `asset_split`
+    /// (never [`SceneSource::Generated`] nor [`SceneSource::Episode`]). Absent for generated
+    /// houses, and then not written, so split files keep their format; split files hold
+    /// generated houses only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<SceneSource>,
 }
 
 impl EpisodeHouse {
@@ -101,6 +109,20 @@ impl EpisodeHouse {
             seed,
             rooms,
             asset_split: asset_split.to_string(),
+            scene: None,
+        }
+    }
+
+    /// The house of a scene that is not generated (a house JSON, an iTHOR room), with the
+    /// simulator's house id and room count for it.
+    pub fn of_scene(scene: SceneSource, house_id: impl Into<String>, rooms: u32) -> Self {
+        EpisodeHouse {
+            house_id: house_id.into(),
+            generator_version: 0,
+            seed: 0,
+            rooms,
+            asset_split: String::new(),
+            scene: Some(scene),
         }
     }
 
@@ -118,8 +140,12 @@ impl EpisodeHouse {
             .map_err(|e| BenchError::Settings(format!("house {}: {e}", self.house_id)))
     }
 
-    /// The simulator scene source that makes this house.
+    /// The simulator scene source that makes this house: `scene` when set, else the generated
+    /// house of `seed`, `rooms` and `asset_split`.
     pub fn scene_source(&self) -> SceneSource {
+        if let Some(scene) = &self.scene {
+            return scene.clone();
+        }
         SceneSource::Generated {
             seed: self.seed,
             rooms: Some(self.rooms),
@@ -314,6 +340,12 @@ fn validate_episode(ep: &Episode, known: &BTreeSet<&str>) -> Result<(), String> 
         return Err("empty episode id".into());
     }
     let h = &ep.house;
+    if h.scene.is_some() {
+        return Err(format!(
+            "house {:?} has a `scene`: split files hold generated houses only",
+            h.house_id
+        ));
+    }
     if h.generator_version != GENERATOR_VERSION {
         return Err(format!(
             "house generator version {} (this build: {GENERATOR_VERSION})",

@@ -231,6 +231,11 @@ fn loading_rejects_bad_files_naming_the_line() {
     expect_line_error(&bad, 2, "multiple of 30");
     let bad = edit_line(&text, 2, |v| v["house"]["seed"] = 7.into());
     expect_line_error(&bad, 2, "does not match");
+    // A house given by its scene (a custom episode's) is not for split files.
+    let bad = edit_line(&text, 2, |v| {
+        v["house"]["scene"] = serde_json::json!({"Ithor": {"scene": "FloorPlan1"}})
+    });
+    expect_line_error(&bad, 2, "split files hold generated houses only");
     let bad = edit_line(&text, 3, |v| {
         v["subtasks"] = serde_json::json!([v["subtasks"][0].clone()])
     });
@@ -299,4 +304,31 @@ fn the_committed_test_splits_regenerate_byte_for_byte() {
 #[ignore = "regenerates train and val too (slow in debug builds)"]
 fn every_committed_split_regenerates_byte_for_byte() {
     regenerates(&SPLIT_NAMES);
+}
+
+/// A house given by its scene (a custom episode's) keeps it through JSON; a generated house
+/// writes no `scene` field, so split files keep their format.
+#[test]
+fn episode_houses_of_scenes_round_trip_and_generated_ones_write_no_scene() {
+    use tpmddn_bench::episode::EpisodeHouse;
+    use tpmddn_core::scene::SceneSource;
+    let generated = EpisodeHouse::new(7, 3, tpmddn_simulator::catalogue::AssetSplit::Test);
+    let text = serde_json::to_string(&generated).unwrap();
+    assert!(!text.contains("scene"), "{text}");
+    assert_eq!(
+        serde_json::from_str::<EpisodeHouse>(&text).unwrap(),
+        generated
+    );
+    assert!(matches!(
+        generated.scene_source(),
+        SceneSource::Generated { seed: 7, .. }
+    ));
+    let scene = SceneSource::HouseJson {
+        name: "mine.json".into(),
+        json: "{}".into(),
+    };
+    let custom = EpisodeHouse::of_scene(scene.clone(), "mine.json", 2);
+    assert_eq!(custom.scene_source(), scene);
+    let text = serde_json::to_string(&custom).unwrap();
+    assert_eq!(serde_json::from_str::<EpisodeHouse>(&text).unwrap(), custom);
 }

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::AgentPose;
 
 /// Where a session's house comes from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SceneSource {
     /// A house made by the built-in ProcTHOR-style generator.
     Generated {

@@ -24,6 +24,7 @@ use tpmddn_core::scene::AgentConfig;
 use tpmddn_core::scene::SceneSource;
 use tpmddn_core::{Action, AgentPose, CoreError};
 use tpmddn_simulator::catalogue::AssetSplit;
+use tpmddn_simulator::engine::PreparedHouse;
 
 use crate::agent::{AgentSettings, Services, TempoAgent, TempoStats, Variant};
 use crate::executor::{
@@ -110,9 +111,12 @@ impl Executor {
         }
     }
 
-    /// The episode a custom request describes, in a generated house: the start pose given or
-    /// drawn (seeded) among the navigable cells, each goal's satisfying objects looked up in the
-    /// house. Houses other than generated ones are `FailedPrecondition` (not supported yet).
+    /// The episode a custom request describes: the start pose given or drawn (seeded) among
+    /// the navigable cells, each goal's satisfying objects looked up in the house. The house is
+    /// a generated house, a house in the AI2-THOR house JSON schema, an iTHOR room, or a dataset
+    /// episode's house (whose start pose is used when the request gives none). A house that
+    /// does not load (malformed house JSON, an unknown asset) and goals the house cannot satisfy
+    /// are `InvalidArgument`, an unknown iTHOR room or dataset episode `NotFound`.
     pub fn custom_episode(
         &self,
         custom: &CustomEpisode,
@@ -127,34 +131,19 @@ impl Executor {
                  episode can be scored",
             ));
         }
-        let SceneSource::Generated {
-            seed,
-            rooms,
-            asset_split,
-        } = &custom.scene
-        else {
-            return Err(CoreError::new(
-                tpmddn_core::ErrorKind::FailedPrecondition,
-                "custom episodes run in generated houses only (custom.scene.generated) for now",
-            ));
-        };
-        let rooms = rooms.unwrap_or(4);
-        let split: AssetSplit = asset_split
-            .as_deref()
-            .unwrap_or("test")
-            .parse()
-            .map_err(|e| CoreError::invalid_argument(format!("custom.scene.asset_split: {e}")))?;
-        let house = EpisodeHouse::new(*seed, rooms, split);
-        let prepared = self
-            .houses
-            .house(&house, &self.agent)
-            .map_err(bench_error)?;
-        let start = match custom.start_pose {
+        let (house, prepared, episode_start) = self.custom_house(&custom.scene)?;
+        let start = match custom.start_pose.or(episode_start) {
             Some(p) => {
                 if !p.is_finite() {
                     return Err(CoreError::invalid_argument(
                         "custom.start_pose is not finite",
                     ));
+                }
+                if let Some(why) = prepared.pose_error(&p, &self.agent) {
+                    return Err(CoreError::invalid_argument(format!(
+                        "custom.start_pose in house {}: {why}",
+                        house.house_id
+                    )));
                 }
                 p
             }
@@ -207,6 +196,83 @@ impl Executor {
             subtasks,
             oracle_steps: 0,
         })
+    }
+
+    /// The house of a custom episode's `scene`, prepared, with the dataset episode's start
+    /// pose when the scene is a dataset episode's house.
+    fn custom_house(
+        &self,
+        scene: &SceneSource,
+    ) -> Result<(EpisodeHouse, Arc<PreparedHouse>, Option<AgentPose>), CoreError> {
+        let (house, episode_start) = match scene {
+            SceneSource::Generated {
+                seed,
+                rooms,
+                asset_split,
+            } => {
+                let split: AssetSplit =
+                    asset_split
+                        .as_deref()
+                        .unwrap_or("test")
+                        .parse()
+                        .map_err(|e| {
+                            CoreError::invalid_argument(format!("custom.scene.asset_split: {e}"))
+                        })?;
+                (EpisodeHouse::new(*seed, rooms.unwrap_or(4), split), None)
+            }
+            SceneSource::HouseJson { name, json } => {
+                if json.trim().is_empty() {
+                    return Err(CoreError::invalid_argument(
+                        "custom.scene.house_json.json is empty: give the house in the AI2-THOR \
+                         house JSON schema",
+                    ));
+                }
+                let name = if name.trim().is_empty() {
+                    CUSTOM_HOUSE_NAME.to_string()
+                } else {
+                    name.clone()
+                };
+                let scene = SceneSource::HouseJson {
+                    name,
+                    json: json.clone(),
+                };
+                return self.scene_house(scene, "custom.scene.house_json");
+            }
+            SceneSource::Ithor { .. } => {
+                return self.scene_house(scene.clone(), "custom.scene.ithor");
+            }
+            SceneSource::Episode { split, episode_id } => {
+                let episode = self.dataset.episode(split, episode_id).ok_or_else(|| {
+                    CoreError::not_found(format!(
+                        "custom.scene.episode: no episode {episode_id:?} in split {split:?}"
+                    ))
+                })?;
+                (episode.house.clone(), Some(episode.start_pose))
+            }
+        };
+        let prepared = self
+            .houses
+            .house(&house, &self.agent)
+            .map_err(bench_error)?;
+        Ok((house, prepared, episode_start))
+    }
+
+    /// The house of a `scene` that is not generated, prepared (its house id and room count the
+    /// simulator's); errors keep their kind and say which request field (`what`) held it.
+    fn scene_house(
+        &self,
+        scene: SceneSource,
+        what: &str,
+    ) -> Result<(EpisodeHouse, Arc<PreparedHouse>, Option<AgentPose>), CoreError> {
+        let mut house = EpisodeHouse::of_scene(scene, String::new(), 0);
+        let prepared = self
+            .houses
+            .house(&house, &self.agent)
+            .map_err(bench_error)
+            .map_err(|e| CoreError::new(e.kind, format!("{what}: {}", e.message)))?;
+        house.house_id = prepared.scene.house_id.clone();
+        house.rooms = prepared.scene.rooms.len() as u32;
+        Ok((house, prepared, None))
     }
 
     /// The agent settings of `spec`'s method.
@@ -448,6 +514,9 @@ impl Agent for Recording {
 
 /// The id of a custom run's one episode.
 pub const CUSTOM_EPISODE_ID: &str = "custom";
+
+/// The house id of a custom episode's house JSON given without a name.
+pub const CUSTOM_HOUSE_NAME: &str = "custom-house";
 
 /// Len_max of a custom episode when the run gives none (the paper's 50).
 pub const DEFAULT_MAX_STEPS: u32 = 50;

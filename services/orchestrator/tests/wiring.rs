@@ -451,10 +451,392 @@ async fn custom_episodes_run_in_generated_houses() {
         .expect_err("absent types");
     assert_eq!(e.kind, ErrorKind::InvalidArgument);
     assert!(e.message.contains("goals[0]"), "{}", e.message);
-    let mut ithor = custom;
+    // iTHOR rooms are houses too (see `custom_episodes_run_in_house_json_and_ithor_rooms`): a
+    // kitchen has no seat, an unknown room is not found.
+    let mut ithor = custom.clone();
     ithor.scene = SceneSource::Ithor {
         scene: "FloorPlan1".into(),
     };
-    let e = executor.resolve(&refused(ithor)).await.expect_err("iTHOR");
-    assert_eq!(e.kind, ErrorKind::FailedPrecondition);
+    let e = executor
+        .resolve(&refused(ithor))
+        .await
+        .expect_err("no seat");
+    assert_eq!(e.kind, ErrorKind::InvalidArgument);
+    assert!(e.message.contains("goals[0]"), "{}", e.message);
+    let mut ghost = custom;
+    ghost.scene = SceneSource::Ithor {
+        scene: "FloorPlan999".into(),
+    };
+    let e = executor
+        .resolve(&refused(ghost))
+        .await
+        .expect_err("no room");
+    assert_eq!(e.kind, ErrorKind::NotFound);
+    assert!(e.message.contains("FloorPlan999"), "{}", e.message);
+}
+
+/// The name of the house JSON of [`small_house_json`]: the house id in records.
+const HOUSE_NAME: &str = "small-house.json";
+
+/// A small house in the AI2-THOR house JSON schema: the generator's 3-room house of seed 11
+/// (a living room with a sofa, a kitchen with a fridge, a bedroom), serialized.
+fn small_house_json() -> String {
+    use tpmddn_simulator::catalogue::AssetSplit;
+    use tpmddn_simulator::generator::{GeneratorConfig, generate_house};
+    let config = GeneratorConfig {
+        rooms: Some(3),
+        asset_split: Some(AssetSplit::Test),
+    };
+    let house = generate_house(11, &config, Catalogue::embedded()).expect("the house generates");
+    serde_json::to_string(&house).expect("the house serializes")
+}
+
+fn house_json_custom(json: String) -> tpmddn_orchestrator::executor::CustomEpisode {
+    use tpmddn_core::scene::SceneSource;
+    use tpmddn_orchestrator::executor::{CustomEpisode, CustomGoal};
+    CustomEpisode {
+        instruction: "First, sit down somewhere soft; then put my groceries in the cold.".into(),
+        scene: SceneSource::HouseJson {
+            name: HOUSE_NAME.into(),
+            json,
+        },
+        start_pose: None,
+        start_seed: 5,
+        goals: vec![
+            CustomGoal {
+                text: "sit down somewhere soft".into(),
+                object_types: vec!["Sofa".into(), "ArmChair".into()],
+            },
+            CustomGoal {
+                text: "put my groceries in the cold".into(),
+                object_types: vec!["Fridge".into()],
+            },
+        ],
+    }
+}
+
+fn oracle_spec(custom: tpmddn_orchestrator::executor::CustomEpisode) -> RunSpec {
+    let mut s = spec(Method::Oracle);
+    s.selection = EpisodeSelection::Custom(custom);
+    s.max_steps = Some(200);
+    s
+}
+
+/// A custom episode in a house given as house JSON, and one in an iTHOR room, run and are
+/// scored in process and over the gRPC simulator (the oracle finds every subtask: SR 100),
+/// also when submitted through the episodes API; a dataset episode's house lends its start.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn custom_episodes_run_in_house_json_and_ithor_rooms() {
+    use tpmddn_core::scene::SceneSource;
+    use tpmddn_orchestrator::executor::CustomGoal;
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let services = local_services(&LocalConfig {
+        database_url: sqlite_url(&dir, "memory.db"),
+        model_dir,
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start");
+    let dataset = val_dataset();
+    let houses = Arc::new(SimulatorEngine::default());
+    let in_process = Executor::new(
+        dataset.clone(),
+        houses.clone(),
+        houses.clone(),
+        services.clone(),
+        "j/",
+    );
+    let sim_addr = serve(
+        simulator_router(Arc::new(SimulatorEngine::default()))
+            .await
+            .expect("simulator router")
+            .0,
+    )
+    .await;
+    let simulator: Arc<dyn Simulator> = Arc::new(
+        SimulatorClient::connect(&sim_addr)
+            .await
+            .expect("simulator client"),
+    );
+    let over_grpc = Arc::new(Executor::new(
+        dataset.clone(),
+        simulator,
+        houses.clone(),
+        services,
+        "k/",
+    ));
+
+    let json = small_house_json();
+    let house_json = house_json_custom(json.clone());
+    let mut ithor = house_json_custom(String::new());
+    ithor.scene = SceneSource::Ithor {
+        scene: "FloorPlan1".into(),
+    };
+    ithor.goals = vec![
+        CustomGoal {
+            text: "put my groceries in the cold".into(),
+            object_types: vec!["Fridge".into()],
+        },
+        CustomGoal {
+            text: "make me a hot breakfast drink".into(),
+            object_types: vec!["CoffeeMachine".into(), "Kettle".into()],
+        },
+    ];
+    for (custom, house_id, rooms) in [(&house_json, HOUSE_NAME, 3), (&ithor, "FloorPlan1", 1)] {
+        let s = oracle_spec(custom.clone());
+        let episode = in_process
+            .custom_episode(custom, s.max_steps)
+            .expect("the episode is made");
+        assert_eq!(episode.house.house_id, house_id);
+        assert_eq!(episode.house.rooms, rooms);
+        assert_eq!(episode.house.scene_source(), custom.scene);
+        let mut records = Vec::new();
+        for executor in [&in_process, over_grpc.as_ref()] {
+            assert_eq!(
+                executor.resolve(&s).await.expect("resolves"),
+                vec!["custom".to_string()]
+            );
+            let out = executor.run_one(&s, "custom", 0, None).await.expect("runs");
+            let rec = out.run.record;
+            assert!(rec.error.is_none(), "{house_id}: {:?}", rec.error);
+            assert_eq!(rec.house_id, house_id);
+            assert_eq!(rec.start_pose, episode.start_pose);
+            assert_eq!(rec.subtasks.len(), 2);
+            assert!(
+                rec.success && rec.subtasks.iter().all(|t| t.found),
+                "{house_id}: the oracle failed: {:?}",
+                rec.subtasks
+            );
+            assert!((rec.isr - 1.0).abs() < 1e-12);
+            assert!(rec.steps >= 3 && rec.steps <= 200, "{}", rec.steps);
+            assert_eq!(out.run.steps.len() as u32, rec.steps);
+            records.push(rec);
+        }
+        assert_eq!(records[0].actions, records[1].actions, "{house_id}");
+        assert_eq!(records[0].subtasks, records[1].subtasks, "{house_id}");
+    }
+
+    // A dataset episode's house, its start pose unless one is given.
+    let first = dataset.split("val").expect("val").episodes[0].clone();
+    let mut borrowed = house_json_custom(String::new());
+    borrowed.scene = SceneSource::Episode {
+        split: "val".into(),
+        episode_id: first.episode_id.clone(),
+    };
+    borrowed.goals = first
+        .subtasks
+        .iter()
+        .map(|t| CustomGoal {
+            text: t.text.clone(),
+            object_types: t.object_types.clone(),
+        })
+        .collect();
+    let episode = in_process
+        .custom_episode(&borrowed, None)
+        .expect("the episode is made");
+    assert_eq!(episode.house, first.house);
+    assert_eq!(episode.start_pose, first.start_pose);
+    borrowed.scene = SceneSource::Episode {
+        split: "val".into(),
+        episode_id: "val-9999".into(),
+    };
+    let e = in_process
+        .custom_episode(&borrowed, None)
+        .expect_err("no such episode");
+    assert_eq!(e.kind, ErrorKind::NotFound);
+
+    // Through the episodes API (gRPC), the orchestrator on the gRPC simulator.
+    let store: Arc<dyn RunStore> = Arc::new(
+        SqlMemoryBank::connect(&sqlite_url(&dir, "runs.db"))
+            .await
+            .expect("bank"),
+    );
+    let manager = RunManager::start(store, over_grpc).await.expect("manager");
+    let api = serve(episodes_router(manager).await.expect("episodes router").0).await;
+    let mut client = EpisodesClient::connect(api).await.expect("episodes client");
+    let run = client
+        .submit_run(house_json_request(HOUSE_NAME, &json))
+        .await
+        .expect("submitted")
+        .into_inner();
+    let mut done = None;
+    for _ in 0..1200 {
+        let r = client
+            .get_run(pb::GetRunRequest {
+                run_id: run.run_id.clone(),
+                include_episodes: true,
+            })
+            .await
+            .expect("get run")
+            .into_inner();
+        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
+            done = Some(r);
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    let done = done.expect("the run ends within 120 s");
+    assert_eq!(
+        done.state,
+        pb::RunState::Succeeded as i32,
+        "{:?}",
+        done.error
+    );
+    assert_eq!(done.episodes.len(), 1);
+    let wire = &done.episodes[0];
+    assert_eq!(wire.house_id, HOUSE_NAME);
+    assert!(wire.success, "{wire:?}");
+    let metrics = done.metrics.expect("metrics");
+    assert_eq!(metrics.episodes, 1);
+    assert!((metrics.sr - 1.0).abs() < 1e-12, "SR {}", metrics.sr);
+    assert_eq!((metrics.subtasks, metrics.subtasks_found), (2, 2));
+}
+
+#[allow(deprecated)] // ring without post-quantum key exchange is fine for plain-HTTP tests
+fn http() -> reqwest::Client {
+    let _ = rustls::crypto::ring::default_provider().install_default();
+    reqwest::Client::new()
+}
+
+/// A SubmitRun of the oracle on one custom episode in the house JSON `json` named `name`.
+fn house_json_request(name: &str, json: &str) -> pb::SubmitRunRequest {
+    pb::SubmitRunRequest {
+        episodes: Some(pb::submit_run_request::Episodes::Custom(
+            pb::CustomEpisode {
+                instruction: "First, sit down somewhere soft; then put my groceries in the cold."
+                    .into(),
+                scene: Some(pb::SceneSource {
+                    source: Some(pb::scene_source::Source::HouseJson(pb::HouseJson {
+                        name: name.into(),
+                        json: json.into(),
+                    })),
+                }),
+                start_pose: None,
+                start_seed: 5,
+                goals: vec![
+                    pb::SubtaskGoal {
+                        text: "sit down somewhere soft".into(),
+                        object_types: vec!["Sofa".into(), "ArmChair".into()],
+                    },
+                    pb::SubtaskGoal {
+                        text: "put my groceries in the cold".into(),
+                        object_types: vec!["Fridge".into()],
+                    },
+                ],
+            },
+        )),
+        agent: Some(pb::AgentSpec {
+            method: "oracle".into(),
+            ..Default::default()
+        }),
+        max_steps: Some(200),
+        ..Default::default()
+    }
+}
+
+/// Bad house JSON in a custom episode is INVALID_ARGUMENT over the episodes API (gRPC and
+/// REST), its message naming what is wrong, and no run is made.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_house_json_is_refused_over_the_api() {
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let services = local_services(&LocalConfig {
+        database_url: sqlite_url(&dir, "memory.db"),
+        model_dir,
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start");
+    let engine = Arc::new(SimulatorEngine::default());
+    let executor = Arc::new(Executor::new(
+        val_dataset(),
+        engine.clone(),
+        engine,
+        services,
+        "b/",
+    ));
+    let store: Arc<dyn RunStore> = Arc::new(
+        SqlMemoryBank::connect(&sqlite_url(&dir, "runs.db"))
+            .await
+            .expect("bank"),
+    );
+    let manager = RunManager::start(store, executor).await.expect("manager");
+    let api = serve(
+        episodes_router(manager.clone())
+            .await
+            .expect("episodes router")
+            .0,
+    )
+    .await;
+    let mut client = EpisodesClient::connect(api).await.expect("episodes client");
+
+    let good = small_house_json();
+    let mut ghost: serde_json::Value = serde_json::from_str(&good).expect("house JSON");
+    ghost["objects"][0]["assetId"] = "Ghost_42".into();
+    let mut wrong_type: serde_json::Value = serde_json::from_str(&good).expect("house JSON");
+    wrong_type["rooms"][0]["floorPolygon"] = "square".into();
+    let (wrong_type, ghost) = (wrong_type.to_string(), ghost.to_string());
+    // (house JSON, what the message must name)
+    let cases: [(&str, &str); 5] = [
+        ("{\"rooms\": [", "custom.scene.house_json"),
+        ("", "custom.scene.house_json.json is empty"),
+        ("[1, 2, 3]", HOUSE_NAME),
+        (&wrong_type, "rooms[0].floorPolygon"),
+        (&ghost, "Ghost_42"),
+    ];
+    for (json, needle) in cases {
+        let e = client
+            .submit_run(house_json_request(HOUSE_NAME, json))
+            .await
+            .expect_err("bad house JSON");
+        assert_eq!(e.code(), tonic::Code::InvalidArgument, "{needle}: {e:?}");
+        assert!(e.message().contains(needle), "{needle}: {}", e.message());
+    }
+    // Goals the (good) house cannot satisfy.
+    let mut absent = house_json_request(HOUSE_NAME, &good);
+    if let Some(pb::submit_run_request::Episodes::Custom(c)) = &mut absent.episodes {
+        c.goals[1].object_types = vec!["Toilet".into(), "NoSuchType".into()];
+    }
+    let e = client.submit_run(absent).await.expect_err("absent types");
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(e.message().contains("goals[1]"), "{}", e.message());
+
+    // REST: 400 with the same message.
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let rest = listener.local_addr().expect("addr");
+    tokio::spawn(tpmddn_orchestrator::api::rest::serve_rest(
+        tpmddn_orchestrator::api::rest::rest_router(manager),
+        listener,
+        std::future::pending(),
+    ));
+    let body = serde_json::json!({
+        "custom": {
+            "instruction": "sit down somewhere soft",
+            "scene": {"house_json": {"name": HOUSE_NAME, "json": ghost}},
+            "goals": [{"text": "sit down somewhere soft", "object_types": ["Sofa"]}]
+        },
+        "agent": {"method": "oracle"}
+    });
+    let r = http()
+        .post(format!("http://{rest}/v1/runs"))
+        .json(&body)
+        .send()
+        .await
+        .expect("REST answers");
+    assert_eq!(r.status(), 400);
+    let e: serde_json::Value = r.json().await.expect("JSON error");
+    assert_eq!(e["code"], "InvalidArgument", "{e}");
+    assert!(
+        e["message"].as_str().unwrap_or("").contains("Ghost_42"),
+        "{e}"
+    );
+
+    // Nothing was started.
+    let runs = client
+        .list_runs(pb::ListRunsRequest::default())
+        .await
+        .expect("list runs")
+        .into_inner();
+    assert!(runs.runs.is_empty(), "{:?}", runs.runs);
 }

@@ -304,20 +304,15 @@ impl SimulatorEngine {
                 format!("gen:{seed}:{rooms:?}:{asset_split:?}")
             }
             SceneSource::Ithor { scene } => format!("ithor:{scene}"),
-            SceneSource::HouseJson { .. } => String::new(),
+            // The whole text is the key: a house JSON is cached only under its exact text.
+            SceneSource::HouseJson { name, json } => format!("json:{}:{name}:{json}", name.len()),
             SceneSource::Episode { split, episode_id } => {
                 let (inner, _) = self.resolve_episode(split, episode_id)?;
                 return self.prepare(&inner, agent);
             }
         };
-        let key = if key.is_empty() {
-            key
-        } else {
-            format!("{key}:{}:{}", agent.radius_m, agent.grid_cell_m)
-        };
-        if !key.is_empty()
-            && let Some((_, h)) = lock(&self.houses).iter().find(|(k, _)| *k == key)
-        {
+        let key = format!("{}:{}:{key}", agent.radius_m, agent.grid_cell_m);
+        if let Some((_, h)) = lock(&self.houses).iter().find(|(k, _)| *k == key) {
             return Ok(h.clone());
         }
         let scene = match source {
@@ -368,12 +363,10 @@ impl SimulatorEngine {
             }
         };
         let prepared = Arc::new(PreparedHouse::new(scene, agent.radius_m, agent.grid_cell_m));
-        if !key.is_empty() {
-            let mut cache = lock(&self.houses);
-            cache.push_back((key, prepared.clone()));
-            while cache.len() > HOUSE_CACHE {
-                cache.pop_front();
-            }
+        let mut cache = lock(&self.houses);
+        cache.push_back((key, prepared.clone()));
+        while cache.len() > HOUSE_CACHE {
+            cache.pop_front();
         }
         Ok(prepared)
     }

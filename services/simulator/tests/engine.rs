@@ -615,3 +615,41 @@ fn sessions_open_from_dataset_episodes_with_their_start_pose() {
         ErrorKind::NotFound
     );
 }
+
+#[test]
+fn house_json_houses_are_prepared_once_per_exact_text() {
+    let engine = SimulatorEngine::default();
+    let agent = AgentConfig::default();
+    let source = |name: &str, json: String| SceneSource::HouseJson {
+        name: name.into(),
+        json,
+    };
+    let a = engine
+        .prepare(&source("a.json", room_json(false, json!([]))), &agent)
+        .unwrap();
+    let again = engine
+        .prepare(&source("a.json", room_json(false, json!([]))), &agent)
+        .unwrap();
+    assert!(
+        std::sync::Arc::ptr_eq(&a, &again),
+        "the same text is reused"
+    );
+    // Another text, or another name (the house id), is another house.
+    let door = engine
+        .prepare(&source("a.json", room_json(true, json!([]))), &agent)
+        .unwrap();
+    assert!(!std::sync::Arc::ptr_eq(&a, &door));
+    let renamed = engine
+        .prepare(&source("b.json", room_json(false, json!([]))), &agent)
+        .unwrap();
+    assert!(!std::sync::Arc::ptr_eq(&a, &renamed));
+    assert_eq!(renamed.scene.house_id, "b.json");
+    // Bad text is not cached: it fails every time.
+    for _ in 0..2 {
+        let Err(e) = engine.prepare(&source("bad.json", "{".into()), &agent) else {
+            panic!("bad house JSON was prepared");
+        };
+        assert_eq!(e.kind, ErrorKind::InvalidArgument);
+        assert!(e.message.contains("bad.json"), "{}", e.message);
+    }
+}
