@@ -39,6 +39,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     tonic_prost_build::configure()
         // Deterministic map order (instance types, capabilities) on the wire and in memory.
         .btree_map(".")
+        // A frame's pixel buffers decode as views into the received message (no copy).
+        .bytes(".tpmddn.v1.Frame")
         .emit_rerun_if_changed(false)
         .compile_fds(fds)?;
     Ok(())

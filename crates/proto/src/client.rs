@@ -5,7 +5,7 @@ use std::time::Duration;
 use tonic::transport::Endpoint;
 use tpmddn_core::CoreError;
 
-use crate::{CONNECTION_WINDOW_BYTES, STREAM_WINDOW_BYTES};
+use crate::{CONNECTION_WINDOW_BYTES, MAX_FRAME_BYTES, STREAM_WINDOW_BYTES};
 
 /// How long a client waits for the TCP connection to a server.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
@@ -26,5 +26,6 @@ pub fn grpc_endpoint(endpoint: &str) -> Result<Endpoint, CoreError> {
         .connect_timeout(CONNECT_TIMEOUT)
         .tcp_nodelay(true)
         .initial_stream_window_size(STREAM_WINDOW_BYTES)
-        .initial_connection_window_size(CONNECTION_WINDOW_BYTES))
+        .initial_connection_window_size(CONNECTION_WINDOW_BYTES)
+        .max_frame_size(MAX_FRAME_BYTES))
 }

@@ -18,6 +18,9 @@ use tpmddn_core::{
     SessionSpec,
 };
 
+use bytes::Bytes;
+
+use crate::runs;
 use crate::v1 as pb;
 
 /// Tolerance on the orthonormality of a wire rotation and on the last row of a wire transform.
@@ -296,55 +299,120 @@ impl From<pb::Intrinsics> for Intrinsics {
     }
 }
 
+/// Little-endian bytes of 4-byte plain values (f32, u32): one copy on a little-endian
+/// machine.
+fn to_le_bytes<T: bytemuck::Pod>(values: &[T], to_le: impl Fn(&T) -> [u8; 4]) -> Vec<u8> {
+    if cfg!(target_endian = "little") {
+        bytemuck::cast_slice(values).to_vec()
+    } else {
+        values.iter().flat_map(to_le).collect()
+    }
+}
+
+/// Values of little-endian bytes (a trailing partial value is ignored; callers check the
+/// length first): one copy on a little-endian machine.
+fn from_le_bytes<T: bytemuck::Pod>(bytes: &[u8], from_le: impl Fn([u8; 4]) -> T) -> Vec<T> {
+    let count = bytes.len() / 4;
+    if cfg!(target_endian = "little") {
+        if let Ok(values) = bytemuck::try_cast_slice::<u8, T>(&bytes[..count * 4]) {
+            return values.to_vec();
+        }
+        let mut out = vec![T::zeroed(); count];
+        bytemuck::cast_slice_mut::<T, u8>(&mut out).copy_from_slice(&bytes[..count * 4]);
+        out
+    } else {
+        bytes
+            .chunks_exact(4)
+            .map(|c| from_le([c[0], c[1], c[2], c[3]]))
+            .collect()
+    }
+}
+
 /// Little-endian bytes of f32 values.
 pub fn f32_to_le_bytes(values: &[f32]) -> Vec<u8> {
-    let mut out = vec![0u8; values.len() * 4];
-    for (chunk, v) in out.chunks_exact_mut(4).zip(values) {
-        chunk.copy_from_slice(&v.to_le_bytes());
-    }
-    out
+    to_le_bytes(values, |v| v.to_le_bytes())
 }
 
 /// Little-endian bytes of u32 values.
 pub fn u32_to_le_bytes(values: &[u32]) -> Vec<u8> {
-    let mut out = vec![0u8; values.len() * 4];
-    for (chunk, v) in out.chunks_exact_mut(4).zip(values) {
-        chunk.copy_from_slice(&v.to_le_bytes());
-    }
-    out
+    to_le_bytes(values, |v| v.to_le_bytes())
 }
 
 /// f32 values of little-endian bytes (a trailing partial value is ignored; callers check the
 /// length first).
-fn f32_from_le_bytes(bytes: &[u8]) -> Vec<f32> {
-    bytes
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
+pub fn f32_from_le_bytes(bytes: &[u8]) -> Vec<f32> {
+    from_le_bytes(bytes, f32::from_le_bytes)
 }
 
 /// u32 values of little-endian bytes (a trailing partial value is ignored).
-fn u32_from_le_bytes(bytes: &[u8]) -> Vec<u32> {
-    bytes
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
+pub fn u32_from_le_bytes(bytes: &[u8]) -> Vec<u32> {
+    from_le_bytes(bytes, u32::from_le_bytes)
+}
+
+impl From<&Frame> for pb::Frame {
+    /// The wire frame, without cloning `frame`; `rgb` and `instance` go run-length coded
+    /// (`rgb_runs`, `instance_runs`) when that is smaller, raw otherwise.
+    fn from(frame: &Frame) -> Self {
+        let depth_m = Bytes::from(f32_to_le_bytes(&frame.depth_m));
+        let (mut wire, raw_rgb) = wire_frame_but_raw_rgb(frame, depth_m);
+        if raw_rgb {
+            wire.rgb = Bytes::copy_from_slice(&frame.rgb);
+        }
+        wire
+    }
 }
 
 impl From<Frame> for pb::Frame {
-    fn from(frame: Frame) -> Self {
-        pb::Frame {
-            width: frame.width,
-            height: frame.height,
-            depth_m: f32_to_le_bytes(&frame.depth_m),
-            instance: u32_to_le_bytes(&frame.instance),
-            rgb: frame.rgb,
-            instance_types: frame.instance_types,
-            intrinsics: Some(frame.intrinsics.into()),
-            world_from_camera: matrix_from_isometry(&frame.world_from_camera),
-            agent_pose: Some(frame.agent_pose.into()),
+    /// As `From<&Frame>`; a raw `rgb` buffer and, on a little-endian machine, the depth buffer
+    /// move into the message instead of being copied.
+    fn from(mut frame: Frame) -> Self {
+        let depth_m = if cfg!(target_endian = "little") {
+            Bytes::from_owner(LeBytes(std::mem::take(&mut frame.depth_m)))
+        } else {
+            Bytes::from(f32_to_le_bytes(&frame.depth_m))
+        };
+        let (mut wire, raw_rgb) = wire_frame_but_raw_rgb(&frame, depth_m);
+        if raw_rgb {
+            wire.rgb = Bytes::from(frame.rgb);
         }
+        wire
     }
+}
+
+/// A buffer of 4-byte plain values seen as its bytes, which are little-endian on a
+/// little-endian machine (the only place it is used).
+struct LeBytes<T>(Vec<T>);
+
+impl<T: bytemuck::Pod> AsRef<[u8]> for LeBytes<T> {
+    fn as_ref(&self) -> &[u8] {
+        bytemuck::cast_slice(&self.0)
+    }
+}
+
+/// The wire frame of `frame` with `depth_m` (its depth's little-endian bytes) and every other
+/// field set but a raw `rgb` buffer, and whether `rgb` has to be sent raw (its runs would not
+/// be smaller).
+fn wire_frame_but_raw_rgb(frame: &Frame, depth_m: Bytes) -> (pb::Frame, bool) {
+    let (instance, instance_runs) = match runs::encode_instance_runs(&frame.instance) {
+        Some(r) => (Bytes::new(), Bytes::from(r)),
+        None => (Bytes::from(u32_to_le_bytes(&frame.instance)), Bytes::new()),
+    };
+    let rgb_runs = runs::encode_rgb_runs(&frame.rgb);
+    let raw_rgb = rgb_runs.is_none();
+    let wire = pb::Frame {
+        width: frame.width,
+        height: frame.height,
+        rgb: Bytes::new(),
+        rgb_runs: rgb_runs.map(Bytes::from).unwrap_or_default(),
+        depth_m,
+        instance,
+        instance_runs,
+        instance_types: frame.instance_types.clone(),
+        intrinsics: Some(frame.intrinsics.into()),
+        world_from_camera: matrix_from_isometry(&frame.world_from_camera),
+        agent_pose: Some(frame.agent_pose.into()),
+    };
+    (wire, raw_rgb)
 }
 
 impl TryFrom<pb::Frame> for Frame {
@@ -385,14 +453,30 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         ));
     }
     let pixels = u64::from(width) * u64::from(height);
-    check_len(
-        &path(field, "rgb"),
-        frame.rgb.len(),
-        pixels,
-        3,
-        width,
-        height,
-    )?;
+    let pixel_count = usize::try_from(pixels)
+        .map_err(|_| invalid(field, format!("shape {width}x{height} is too large")))?;
+    let rgb = match (frame.rgb.is_empty(), frame.rgb_runs.is_empty()) {
+        (false, false) => {
+            return Err(invalid(
+                &path(field, "rgb_runs"),
+                "is set together with rgb (send one of them)",
+            ));
+        }
+        (true, false) => {
+            runs::decode_rgb_runs(&frame.rgb_runs, pixel_count, &path(field, "rgb_runs"))?
+        }
+        _ => {
+            check_len(
+                &path(field, "rgb"),
+                frame.rgb.len(),
+                pixels,
+                3,
+                width,
+                height,
+            )?;
+            Vec::from(frame.rgb)
+        }
+    };
     check_len(
         &path(field, "depth_m"),
         frame.depth_m.len(),
@@ -401,14 +485,30 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         width,
         height,
     )?;
-    check_len(
-        &path(field, "instance"),
-        frame.instance.len(),
-        pixels,
-        4,
-        width,
-        height,
-    )?;
+    let instance = match (frame.instance.is_empty(), frame.instance_runs.is_empty()) {
+        (false, false) => {
+            return Err(invalid(
+                &path(field, "instance_runs"),
+                "is set together with instance (send one of them)",
+            ));
+        }
+        (true, false) => runs::decode_instance_runs(
+            &frame.instance_runs,
+            pixel_count,
+            &path(field, "instance_runs"),
+        )?,
+        _ => {
+            check_len(
+                &path(field, "instance"),
+                frame.instance.len(),
+                pixels,
+                4,
+                width,
+                height,
+            )?;
+            u32_from_le_bytes(&frame.instance)
+        }
+    };
     let intrinsics_field = path(field, "intrinsics");
     let intrinsics: Intrinsics = required(frame.intrinsics, &intrinsics_field)?.into();
     if intrinsics.width != width || intrinsics.height != height {
@@ -426,9 +526,9 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
     let out = Frame {
         width,
         height,
-        rgb: frame.rgb,
+        rgb,
         depth_m: f32_from_le_bytes(&frame.depth_m),
-        instance: u32_from_le_bytes(&frame.instance),
+        instance,
         instance_types: frame.instance_types,
         intrinsics,
         world_from_camera,

@@ -8,6 +8,7 @@
 //! * [`simulator`]: [`SimulatorGrpc`], the server adapter of any
 //!   [`tpmddn_core::ports::Simulator`], and [`SimulatorClient`], a client that implements the
 //!   same port, so callers run the same code in one process or across machines.
+//! * [`runs`]: the run-length coding of a frame's RGB and instance buffers on the wire.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //!
@@ -22,6 +23,7 @@ pub mod decision;
 pub mod detector;
 pub mod mapping;
 pub mod planner;
+pub mod runs;
 pub mod server;
 pub mod simulator;
 pub mod status;
@@ -47,6 +49,10 @@ pub const STREAM_WINDOW_BYTES: u32 = 8 * 1024 * 1024;
 
 /// HTTP/2 initial connection window, bytes, of servers and clients of this crate (16 MiB).
 pub const CONNECTION_WINDOW_BYTES: u32 = 16 * 1024 * 1024;
+
+/// HTTP/2 largest frame, bytes, servers and clients of this crate accept (1 MiB; the
+/// protocol's default is 16 KiB, which cuts a panorama into hundreds of frames and syscalls).
+pub const MAX_FRAME_BYTES: u32 = 1024 * 1024;
 
 /// Fully-qualified gRPC name of the simulator service (`tpmddn.v1.Simulator`).
 pub const SIMULATOR_SERVICE_NAME: &str = v1::simulator_server::SERVICE_NAME;

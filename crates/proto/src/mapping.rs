@@ -24,7 +24,9 @@ use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
 use crate::client::grpc_endpoint;
-use crate::convert::{f32_to_le_bytes, frames_from_wire, u32_to_le_bytes};
+use crate::convert::{
+    f32_from_le_bytes, f32_to_le_bytes, frames_from_wire, u32_from_le_bytes, u32_to_le_bytes,
+};
 use crate::server::{ServeError, grpc_router, serve_router};
 use crate::status::{error_from_status, server_status};
 use crate::v1 as pb;
@@ -191,18 +193,8 @@ pub fn grid_from_wire(g: pb::Grid, field: &str) -> Result<Grid, CoreError> {
         )));
     }
     let cells = match cell_type {
-        pb::GridCellType::U32 => GridCells::U32(
-            g.data
-                .chunks_exact(4)
-                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        ),
-        pb::GridCellType::F32 => GridCells::F32(
-            g.data
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        ),
+        pb::GridCellType::U32 => GridCells::U32(u32_from_le_bytes(&g.data)),
+        pb::GridCellType::F32 => GridCells::F32(f32_from_le_bytes(&g.data)),
         _ => GridCells::U8(g.data),
     };
     Ok(Grid {
@@ -455,7 +447,7 @@ impl Mapper for MappingClient {
             .integrate(pb::IntegrateRequest {
                 episode_id: episode_id.to_string(),
                 step,
-                frames: frames.iter().cloned().map(Into::into).collect(),
+                frames: frames.iter().map(pb::Frame::from).collect(),
                 settings: Some(settings_to_wire(settings)),
             })
             .await

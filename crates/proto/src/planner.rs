@@ -28,8 +28,8 @@ use tracing::Instrument;
 use crate::MAX_MESSAGE_BYTES;
 use crate::client::grpc_endpoint;
 use crate::convert::{
-    action_from_wire, action_to_wire, f32_to_le_bytes, feedback_from_wire, feedback_to_wire,
-    frame_from_wire,
+    action_from_wire, action_to_wire, f32_from_le_bytes, f32_to_le_bytes, feedback_from_wire,
+    feedback_to_wire, frame_from_wire,
 };
 use crate::server::{ServeError, grpc_router};
 use crate::status::{error_from_status, server_status};
@@ -299,11 +299,7 @@ pub fn affordance_from_wire(g: &pb::Grid, field: &str) -> Result<AffordanceGrid,
             ),
         ));
     }
-    let values = g
-        .data
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
+    let values = f32_from_le_bytes(&g.data);
     Ok(AffordanceGrid { geometry, values })
 }
 
@@ -582,7 +578,7 @@ pub fn act_request_from_wire(r: pb::ActRequest) -> Result<ActRequest, CoreError>
 pub fn act_request_to_wire(r: &ActRequest) -> pb::ActRequest {
     pb::ActRequest {
         episode_id: r.episode_id.clone(),
-        frame: Some(r.frame.clone().into()),
+        frame: Some(pb::Frame::from(&r.frame)),
         subtask: Some(pb::Subtask {
             text: r.subtask_text.clone(),
             candidate_types: r.candidate_types.clone(),

@@ -15,8 +15,8 @@ use tpmddn_core::ports::Simulator;
 
 use crate::simulator::simulator_service;
 use crate::{
-    CONNECTION_WINDOW_BYTES, FILE_DESCRIPTOR_SET, MAX_MESSAGE_BYTES, SIMULATOR_SERVICE_NAME,
-    STREAM_WINDOW_BYTES,
+    CONNECTION_WINDOW_BYTES, FILE_DESCRIPTOR_SET, MAX_FRAME_BYTES, MAX_MESSAGE_BYTES,
+    SIMULATOR_SERVICE_NAME, STREAM_WINDOW_BYTES,
 };
 
 /// Why a server could not be built or stopped with an error.
@@ -38,6 +38,7 @@ pub fn grpc_server() -> Server {
         .tcp_nodelay(true)
         .initial_stream_window_size(STREAM_WINDOW_BYTES)
         .initial_connection_window_size(CONNECTION_WINDOW_BYTES)
+        .max_frame_size(MAX_FRAME_BYTES)
 }
 
 /// A router serving `routes` (the application services, built with their message limits) plus

@@ -122,7 +122,7 @@ fn malformed_frames_are_invalid_arguments_naming_the_field() {
     let good = pb::Frame::from(frame(4, 3));
 
     let mut f = good.clone();
-    f.rgb.pop();
+    f.rgb = f.rgb.slice(..f.rgb.len() - 1);
     let msg = assert_invalid(frame_from_wire(f, "frames[2]"), "frames[2].rgb:");
     assert!(
         msg.contains("35 bytes") && msg.contains("4x3") && msg.contains("36"),
@@ -130,7 +130,7 @@ fn malformed_frames_are_invalid_arguments_naming_the_field() {
     );
 
     let mut f = good.clone();
-    f.depth_m.extend_from_slice(&[0, 0, 0, 0]);
+    f.depth_m = [f.depth_m.as_ref(), &[0, 0, 0, 0]].concat().into();
     assert_invalid(Frame::try_from(f), "frame.depth_m:");
 
     let mut f = good.clone();
@@ -160,7 +160,9 @@ fn malformed_frames_are_invalid_arguments_naming_the_field() {
     assert_invalid(Frame::try_from(f), "frame.agent_pose:");
 
     let mut f = good.clone();
-    f.depth_m[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+    let mut depth = f.depth_m.to_vec();
+    depth[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+    f.depth_m = depth.into();
     let msg = assert_invalid(Frame::try_from(f), "frame:");
     assert!(msg.contains("col 1, row 0"), "{msg}");
 
@@ -518,4 +520,76 @@ fn descriptor_set_holds_every_file_and_service() {
             .as_ref()
             .is_some_and(|info| info.location.iter().any(|l| l.leading_comments.is_some()))
     );
+}
+
+/// A frame like a render: a few flat regions, so its RGB and segmentation go as runs.
+fn flat_frame(width: u32, height: u32) -> Frame {
+    let mut f = frame(width, height);
+    let n = (width * height) as usize;
+    f.instance = (0..n).map(|i| if i < n / 2 { 3 } else { 1003 }).collect();
+    f.rgb = (0..n)
+        .flat_map(|i| {
+            if i < n / 3 {
+                [10, 20, 30]
+            } else {
+                [200, 100, 0]
+            }
+        })
+        .collect();
+    f
+}
+
+#[test]
+fn flat_buffers_go_as_runs_and_come_back_exactly() {
+    let original = flat_frame(30, 20);
+    let wire = pb::Frame::from(&original);
+    assert!(wire.rgb.is_empty() && wire.instance.is_empty());
+    assert_eq!(wire.instance_runs.len(), 2 * 8);
+    assert_eq!(wire.rgb_runs.len(), 2 * 7);
+    assert_eq!(wire.depth_m.len(), 30 * 20 * 4);
+    let owned = pb::Frame::from(original.clone());
+    assert_eq!(
+        owned, wire,
+        "by value and by reference give the same message"
+    );
+    let decoded = pb::Frame::decode(wire.encode_to_vec().as_slice()).unwrap();
+    let back = Frame::try_from(decoded).unwrap();
+    assert_eq!(back.rgb, original.rgb);
+    assert_eq!(back.instance, original.instance);
+    assert_eq!(back.depth_m, original.depth_m);
+
+    // A frame with noisy buffers goes raw.
+    let noisy = pb::Frame::from(&frame(7, 5));
+    assert!(noisy.rgb_runs.is_empty() && noisy.instance_runs.is_empty());
+    assert_eq!(noisy.rgb.len(), 7 * 5 * 3);
+}
+
+#[test]
+fn malformed_runs_are_invalid_arguments_naming_the_field() {
+    let good = pb::Frame::from(&flat_frame(6, 4));
+
+    let mut f = good.clone();
+    f.instance = vec![0u8; 6 * 4 * 4].into();
+    assert_invalid(Frame::try_from(f), "frame.instance_runs:");
+
+    let mut f = good.clone();
+    f.rgb = vec![0u8; 6 * 4 * 3].into();
+    assert_invalid(Frame::try_from(f), "frame.rgb_runs:");
+
+    // Runs that cover one pixel too few.
+    let mut f = good.clone();
+    let mut runs = f.instance_runs.to_vec();
+    let last = runs.len() - 8;
+    let len = u32::from_le_bytes([runs[last], runs[last + 1], runs[last + 2], runs[last + 3]]);
+    runs[last..last + 4].copy_from_slice(&(len - 1).to_le_bytes());
+    f.instance_runs = runs.into();
+    let msg = assert_invalid(Frame::try_from(f), "frame.instance_runs:");
+    assert!(
+        msg.contains("cover 23 pixels but the frame has 24"),
+        "{msg}"
+    );
+
+    let mut f = good;
+    f.rgb_runs = f.rgb_runs.slice(..f.rgb_runs.len() - 1);
+    assert_invalid(Frame::try_from(f), "frame.rgb_runs:");
 }

@@ -1,0 +1,251 @@
+//! Run-length coding of a frame's per-pixel buffers on the wire (`Frame.rgb_runs`,
+//! `Frame.instance_runs`).
+//!
+//! A segmentation mask is constant over each object it shows, and a flat-shaded render is
+//! constant over each face, so a row-major scan of either is a few thousand runs where the raw
+//! buffer is 90 000 pixels. A run is the pixel value followed by nothing else but its length: the
+//! coding is lossless and the decoder checks that the runs cover exactly the frame.
+//!
+//! * instance runs: 8 bytes each, the run length (little-endian u32, at least 1) then the
+//!   instance id (little-endian u32);
+//! * RGB runs: 7 bytes each, the run length (little-endian u32, at least 1) then R, G, B.
+//!
+//! The encoders give `None` when the runs would not be smaller than the raw buffer (a camera
+//! image with sensor noise, say); the sender then sends the raw buffer.
+
+use tpmddn_core::CoreError;
+
+/// Bytes of one instance run (length u32, id u32).
+pub const INSTANCE_RUN_BYTES: usize = 8;
+
+/// Bytes of one RGB run (length u32, R, G, B).
+pub const RGB_RUN_BYTES: usize = 7;
+
+/// Largest frame, in pixels, the decoders expand (4096 × 4096): runs are tiny on the wire, so
+/// without a bound a message of a few bytes could claim gigabytes.
+pub const MAX_DECODED_PIXELS: usize = 4096 * 4096;
+
+/// `InvalidArgument` naming `field` when a frame of `pixels` pixels is too large to expand.
+fn check_size(pixels: usize, field: &str) -> Result<(), CoreError> {
+    if pixels > MAX_DECODED_PIXELS {
+        return Err(CoreError::invalid_argument(format!(
+            "{field}: a frame of {pixels} pixels is larger than the {MAX_DECODED_PIXELS} run-length \
+             coded frames may have"
+        )));
+    }
+    Ok(())
+}
+
+/// Runs of `values` (row-major instance ids), or `None` when they would take at least as many
+/// bytes as the raw little-endian buffer (`4 * values.len()`).
+pub fn encode_instance_runs(values: &[u32]) -> Option<Vec<u8>> {
+    let raw_len = values.len() * 4;
+    let mut out = Vec::new();
+    let mut rest = values;
+    while let Some(&value) = rest.first() {
+        let length = equal_prefix(rest, 1);
+        let length_u32 = u32::try_from(length).ok()?;
+        if out.len() + INSTANCE_RUN_BYTES >= raw_len {
+            return None;
+        }
+        out.extend_from_slice(&length_u32.to_le_bytes());
+        out.extend_from_slice(&value.to_le_bytes());
+        rest = &rest[length..];
+    }
+    Some(out)
+}
+
+/// Runs of `rgb` (3 bytes a pixel, row-major), or `None` when they would take at least as many
+/// bytes as `rgb` itself, or `rgb` is not whole pixels.
+pub fn encode_rgb_runs(rgb: &[u8]) -> Option<Vec<u8>> {
+    if !rgb.len().is_multiple_of(3) {
+        return None;
+    }
+    let mut out = Vec::new();
+    let mut rest = rgb;
+    while rest.len() >= 3 {
+        let pixel = [rest[0], rest[1], rest[2]];
+        // Within a run of one pixel value every byte equals the byte 3 before it.
+        let length = equal_prefix(rest, 3) / 3;
+        let length_u32 = u32::try_from(length).ok()?;
+        if out.len() + RGB_RUN_BYTES >= rgb.len() {
+            return None;
+        }
+        out.extend_from_slice(&length_u32.to_le_bytes());
+        out.extend_from_slice(&pixel);
+        rest = &rest[length * 3..];
+    }
+    Some(out)
+}
+
+/// The length of the longest prefix of `values` in which every element equals the one `lag`
+/// before it (the first `lag` elements always count): with `lag = 1` the run of `values[0]`;
+/// over RGB bytes with `lag = 3`, three times the run of the first pixel plus up to two bytes
+/// the next pixel happens to share.
+///
+/// Compares 64 elements at a time (slice equality, vectorised) and scans element by element
+/// only in the block where the prefix ends.
+fn equal_prefix<T: PartialEq>(values: &[T], lag: usize) -> usize {
+    const BLOCK: usize = 64;
+    if values.len() <= lag {
+        return values.len();
+    }
+    let mut i = lag;
+    while i + BLOCK <= values.len() && values[i..i + BLOCK] == values[i - lag..i - lag + BLOCK] {
+        i += BLOCK;
+    }
+    while i < values.len() && values[i] == values[i - lag] {
+        i += 1;
+    }
+    i
+}
+
+/// The run length at the start of `run`, checked to be at least 1 and to fit in the pixels
+/// still to fill.
+fn run_length(run: &[u8], filled: usize, pixels: usize, field: &str) -> Result<usize, CoreError> {
+    let length = u32::from_le_bytes([run[0], run[1], run[2], run[3]]) as usize;
+    if length == 0 {
+        return Err(CoreError::invalid_argument(format!(
+            "{field}: a run of length 0 after {filled} pixels"
+        )));
+    }
+    if length > pixels - filled {
+        return Err(CoreError::invalid_argument(format!(
+            "{field}: runs cover more than the frame's {pixels} pixels"
+        )));
+    }
+    Ok(length)
+}
+
+/// The `pixels` instance ids coded by `runs`; `InvalidArgument` naming `field` when the bytes
+/// are not whole runs, a run is empty, or the runs do not cover exactly `pixels` pixels.
+pub fn decode_instance_runs(
+    runs: &[u8],
+    pixels: usize,
+    field: &str,
+) -> Result<Vec<u32>, CoreError> {
+    if !runs.len().is_multiple_of(INSTANCE_RUN_BYTES) {
+        return Err(CoreError::invalid_argument(format!(
+            "{field}: {} bytes are not whole {INSTANCE_RUN_BYTES}-byte runs",
+            runs.len()
+        )));
+    }
+    check_size(pixels, field)?;
+    let mut out = Vec::with_capacity(pixels);
+    for run in runs.chunks_exact(INSTANCE_RUN_BYTES) {
+        let length = run_length(run, out.len(), pixels, field)?;
+        let id = u32::from_le_bytes([run[4], run[5], run[6], run[7]]);
+        out.extend(std::iter::repeat_n(id, length));
+    }
+    check_covered(out.len(), pixels, field)?;
+    Ok(out)
+}
+
+/// The `3 * pixels` RGB bytes coded by `runs`; `InvalidArgument` naming `field` as for
+/// [`decode_instance_runs`].
+pub fn decode_rgb_runs(runs: &[u8], pixels: usize, field: &str) -> Result<Vec<u8>, CoreError> {
+    if !runs.len().is_multiple_of(RGB_RUN_BYTES) {
+        return Err(CoreError::invalid_argument(format!(
+            "{field}: {} bytes are not whole {RGB_RUN_BYTES}-byte runs",
+            runs.len()
+        )));
+    }
+    check_size(pixels, field)?;
+    let mut out = Vec::with_capacity(pixels * 3);
+    let mut filled = 0usize;
+    for run in runs.chunks_exact(RGB_RUN_BYTES) {
+        let length = run_length(run, filled, pixels, field)?;
+        // The pixel 16 times over, written a block at a time.
+        let mut block = [0u8; 3 * 16];
+        for p in block.chunks_exact_mut(3) {
+            p.copy_from_slice(&run[4..7]);
+        }
+        let mut left = length;
+        while left >= 16 {
+            out.extend_from_slice(&block);
+            left -= 16;
+        }
+        out.extend_from_slice(&block[..3 * left]);
+        filled += length;
+    }
+    check_covered(filled, pixels, field)?;
+    Ok(out)
+}
+
+/// `InvalidArgument` when the runs filled fewer than `pixels` pixels.
+fn check_covered(filled: usize, pixels: usize, field: &str) -> Result<(), CoreError> {
+    if filled != pixels {
+        return Err(CoreError::invalid_argument(format!(
+            "{field}: runs cover {filled} pixels but the frame has {pixels}"
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn instance_runs_round_trip_and_are_small_for_masks() {
+        let mut mask = vec![7u32; 300 * 300];
+        for row in 100..200 {
+            mask[row * 300 + 50..row * 300 + 120].fill(42);
+        }
+        let runs = encode_instance_runs(&mask).unwrap();
+        // One run before the box, then per box row: the box and the gap to the next row's box.
+        assert_eq!(runs.len(), (1 + 2 * 100) * INSTANCE_RUN_BYTES);
+        assert_eq!(&runs[..4], &(100u32 * 300 + 50).to_le_bytes());
+        assert_eq!(&runs[4..8], &7u32.to_le_bytes());
+        assert_eq!(decode_instance_runs(&runs, mask.len(), "m").unwrap(), mask);
+    }
+
+    #[test]
+    fn noisy_buffers_are_left_raw() {
+        let ids: Vec<u32> = (0..1000).collect();
+        assert_eq!(encode_instance_runs(&ids), None);
+        let rgb: Vec<u8> = (0..3000).map(|i| (i * 7 % 251) as u8).collect();
+        assert_eq!(encode_rgb_runs(&rgb), None);
+        assert_eq!(encode_rgb_runs(&[1, 2]), None);
+    }
+
+    #[test]
+    fn rgb_runs_round_trip() {
+        let mut rgb = Vec::new();
+        for i in 0..900u32 {
+            let shade = if i < 500 { [10, 20, 30] } else { [200, 100, 0] };
+            rgb.extend_from_slice(&shade);
+        }
+        let runs = encode_rgb_runs(&rgb).unwrap();
+        assert_eq!(runs.len(), 2 * RGB_RUN_BYTES);
+        assert_eq!(decode_rgb_runs(&runs, 900, "rgb_runs").unwrap(), rgb);
+    }
+
+    #[test]
+    fn bad_runs_name_the_field_and_the_fault() {
+        let run = |len: u32, id: u32| [len.to_le_bytes(), id.to_le_bytes()].concat();
+        let short = run(5, 1);
+        let e = decode_instance_runs(&short, 6, "frame.instance_runs").unwrap_err();
+        assert!(
+            e.message.contains("cover 5 pixels but the frame has 6"),
+            "{}",
+            e.message
+        );
+        let long = [run(4, 1), run(4, 2)].concat();
+        let e = decode_instance_runs(&long, 6, "f").unwrap_err();
+        assert!(
+            e.message.contains("more than the frame's 6 pixels"),
+            "{}",
+            e.message
+        );
+        let empty = [run(0, 1), run(6, 1)].concat();
+        let e = decode_instance_runs(&empty, 6, "f").unwrap_err();
+        assert!(e.message.contains("length 0"), "{}", e.message);
+        let e = decode_instance_runs(&short[..7], 5, "f").unwrap_err();
+        assert!(e.message.contains("not whole 8-byte runs"), "{}", e.message);
+        let e = decode_instance_runs(&run(u32::MAX, 1), usize::MAX, "f").unwrap_err();
+        assert!(e.message.contains("larger than"), "{}", e.message);
+        let e = decode_rgb_runs(&[1, 0, 0, 0, 9, 9], 1, "rgb").unwrap_err();
+        assert!(e.message.starts_with("rgb: 6 bytes"), "{}", e.message);
+    }
+}
