@@ -75,7 +75,10 @@ pub struct EmbeddedConfig {
     pub status_top_k: usize,
     /// StatusMLLM: the success distance, metres (the benchmark's 1.5 m).
     pub success_distance_m: f64,
-    /// StatusMLLM: detections covering less of the image than this are ignored.
+    /// StatusMLLM: detections covering less of the image than this are ignored. The default,
+    /// 0.0005 (45 pixels of 300 × 300), keeps an apple or a remote control 1.5 m away (about
+    /// 60 to 80 pixels); 0.002 dropped them, and StatusMLLM rejected correct arrivals at small
+    /// objects (on the val split SR 29.5 -> 31.5 with the lower floor).
     pub min_area_fraction: f64,
     /// LocateLLM: sectors the surroundings are split into to choose an exploration direction.
     pub explore_sectors: u32,
@@ -97,7 +100,7 @@ impl Default for EmbeddedConfig {
             min_fit_score: 0.2,
             status_top_k: 3,
             success_distance_m: 1.5,
-            min_area_fraction: 0.002,
+            min_area_fraction: 0.0005,
             explore_sectors: 8,
             n_tolerance: N_TOLERANCE,
             weights: ScoreWeights::default(),

@@ -332,6 +332,44 @@ async fn status_completes_a_subtask_only_when_a_fitting_object_is_close() {
     assert_eq!(unrelated.status, vec![false, false]);
 }
 
+/// A 300 × 300 frame with a `side`-pixel square of `class` at `depth` metres.
+fn frame_with_small(class: &str, side: usize, depth: f32) -> Frame {
+    let (w, h) = (300u32, 300u32);
+    let n = (w * h) as usize;
+    let mut f = frame_with(class, depth);
+    f.width = w;
+    f.height = h;
+    f.rgb = vec![90; n * 3];
+    f.instance = vec![1u32; n];
+    f.depth_m = vec![4.0f32; n];
+    for row in 200..200 + side {
+        for col in 150..150 + side {
+            f.instance[row * w as usize + col] = 5;
+            f.depth_m[row * w as usize + col] = depth;
+        }
+    }
+    f.intrinsics = Intrinsics::from_hfov(w, h, 90.0);
+    f
+}
+
+#[tokio::test]
+async fn status_sees_a_small_object_close_by_but_not_a_speck() {
+    let b = model_or_skip!();
+    let c = context(&["have a piece of fruit for a snack"], vec![]);
+    let judge = |side: usize| StatusRequest {
+        episode_id: "e".into(),
+        reasoner: ReasonerSpec::default(),
+        context: Some(c.clone()),
+        frame: frame_with_small("Apple", side, 1.2),
+    };
+    // An 8 cm apple 1.2 m away spans about 10 pixels: 64 pixels here.
+    let apple = b.update_status(judge(8)).await.unwrap();
+    assert_eq!(apple.completed_subtask, Some(0), "{}", apple.reason);
+    // Four pixels are below the detection floor (0.0005 of the image, 45 pixels).
+    let speck = b.update_status(judge(2)).await.unwrap();
+    assert_eq!(speck.completed_subtask, None, "{}", speck.reason);
+}
+
 /// The repository's data directory.
 fn data_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data")
