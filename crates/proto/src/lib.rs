@@ -13,7 +13,9 @@
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //!
 //! Every server and client built here accepts messages up to [`MAX_MESSAGE_BYTES`] (a 12-view
-//! 300×300 panorama is about 12 MB, three times tonic's default limit).
+//! 300×300 panorama sent raw is about 12 MB, three times tonic's default limit; with RGB and
+//! segmentation run-length coded, as this crate's conversions send them, about 4.5 MB) and
+//! HTTP/2 frames up to [`MAX_FRAME_BYTES`].
 
 #![warn(missing_docs)]
 
