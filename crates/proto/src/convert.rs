@@ -441,6 +441,68 @@ fn check_len(
     Ok(())
 }
 
+/// A wire buffer of a frame and its field name; for a raw buffer, the bytes a pixel.
+struct RawOrRuns {
+    bytes: Bytes,
+    name: &'static str,
+    bytes_per_pixel: u64,
+}
+
+impl RawOrRuns {
+    fn new(bytes: Bytes, name: &'static str, bytes_per_pixel: u64) -> Self {
+        RawOrRuns {
+            bytes,
+            name,
+            bytes_per_pixel,
+        }
+    }
+}
+
+/// A wire frame's shape and field path, for decoding its pixel buffers.
+struct Shape<'a> {
+    width: u32,
+    height: u32,
+    field: &'a str,
+}
+
+impl Shape<'_> {
+    /// The pixel buffer sent either raw or as runs (not both): the runs decoded by
+    /// `from_runs`, else the raw buffer, its length checked, converted by `from_raw`.
+    fn raw_or_runs<T>(
+        &self,
+        raw: RawOrRuns,
+        coded: RawOrRuns,
+        from_raw: impl FnOnce(Bytes) -> T,
+        from_runs: impl FnOnce(&[u8], usize, &str) -> Result<T, CoreError>,
+    ) -> Result<T, CoreError> {
+        let (width, height) = (self.width, self.height);
+        let pixels = u64::from(width) * u64::from(height);
+        match (raw.bytes.is_empty(), coded.bytes.is_empty()) {
+            (false, false) => Err(invalid(
+                &path(self.field, coded.name),
+                format!("is set together with {} (send one of them)", raw.name),
+            )),
+            (true, false) => {
+                let pixels = usize::try_from(pixels).map_err(|_| {
+                    invalid(self.field, format!("shape {width}x{height} is too large"))
+                })?;
+                from_runs(&coded.bytes, pixels, &path(self.field, coded.name))
+            }
+            _ => {
+                check_len(
+                    &path(self.field, raw.name),
+                    raw.bytes.len(),
+                    pixels,
+                    raw.bytes_per_pixel,
+                    width,
+                    height,
+                )?;
+                Ok(from_raw(raw.bytes))
+            }
+        }
+    }
+}
+
 /// A frame from the wire, fully validated (shape, buffer lengths, intrinsics shape, rigid
 /// camera transform, finite non-negative depth); errors name fields under `field`
 /// (`frames[2].depth_m: ...`).
@@ -453,30 +515,17 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         ));
     }
     let pixels = u64::from(width) * u64::from(height);
-    let pixel_count = usize::try_from(pixels)
-        .map_err(|_| invalid(field, format!("shape {width}x{height} is too large")))?;
-    let rgb = match (frame.rgb.is_empty(), frame.rgb_runs.is_empty()) {
-        (false, false) => {
-            return Err(invalid(
-                &path(field, "rgb_runs"),
-                "is set together with rgb (send one of them)",
-            ));
-        }
-        (true, false) => {
-            runs::decode_rgb_runs(&frame.rgb_runs, pixel_count, &path(field, "rgb_runs"))?
-        }
-        _ => {
-            check_len(
-                &path(field, "rgb"),
-                frame.rgb.len(),
-                pixels,
-                3,
-                width,
-                height,
-            )?;
-            Vec::from(frame.rgb)
-        }
+    let shape = Shape {
+        width,
+        height,
+        field,
     };
+    let rgb = shape.raw_or_runs(
+        RawOrRuns::new(frame.rgb, "rgb", 3),
+        RawOrRuns::new(frame.rgb_runs, "rgb_runs", 0),
+        Vec::from,
+        runs::decode_rgb_runs,
+    )?;
     check_len(
         &path(field, "depth_m"),
         frame.depth_m.len(),
@@ -485,30 +534,12 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         width,
         height,
     )?;
-    let instance = match (frame.instance.is_empty(), frame.instance_runs.is_empty()) {
-        (false, false) => {
-            return Err(invalid(
-                &path(field, "instance_runs"),
-                "is set together with instance (send one of them)",
-            ));
-        }
-        (true, false) => runs::decode_instance_runs(
-            &frame.instance_runs,
-            pixel_count,
-            &path(field, "instance_runs"),
-        )?,
-        _ => {
-            check_len(
-                &path(field, "instance"),
-                frame.instance.len(),
-                pixels,
-                4,
-                width,
-                height,
-            )?;
-            u32_from_le_bytes(&frame.instance)
-        }
-    };
+    let instance = shape.raw_or_runs(
+        RawOrRuns::new(frame.instance, "instance", 4),
+        RawOrRuns::new(frame.instance_runs, "instance_runs", 0),
+        |raw| u32_from_le_bytes(&raw),
+        runs::decode_instance_runs,
+    )?;
     let intrinsics_field = path(field, "intrinsics");
     let intrinsics: Intrinsics = required(frame.intrinsics, &intrinsics_field)?.into();
     if intrinsics.width != width || intrinsics.height != height {

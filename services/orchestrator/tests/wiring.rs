@@ -71,6 +71,17 @@ async fn serve(router: tonic::transport::server::Router) -> String {
     format!("http://{addr}")
 }
 
+/// The local services over a fresh SQLite bank `memory.db` in `dir`.
+async fn memory_db_services(dir: &tempfile::TempDir, model_dir: PathBuf) -> Services {
+    local_services(&LocalConfig {
+        database_url: sqlite_url(dir, "memory.db"),
+        model_dir,
+        noise_seed: 0,
+    })
+    .await
+    .expect("services start")
+}
+
 fn spec(method: Method) -> RunSpec {
     let mut s = RunSpec::split("val", method);
     s.selection = EpisodeSelection::Dataset {
@@ -85,13 +96,7 @@ fn spec(method: Method) -> RunSpec {
 async fn awm_runs_in_process_with_its_state_in_the_memory_bank() {
     let Some(model_dir) = model_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let services = local_services(&LocalConfig {
-        database_url: sqlite_url(&dir, "memory.db"),
-        model_dir,
-        noise_seed: 0,
-    })
-    .await
-    .expect("services start");
+    let services = memory_db_services(&dir, model_dir).await;
     let bank = services.bank.clone();
     let engine = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "t/");
@@ -150,13 +155,7 @@ async fn awm_runs_in_process_with_its_state_in_the_memory_bank() {
 async fn bad_runs_are_refused_before_anything_runs() {
     let Some(model_dir) = model_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let services = local_services(&LocalConfig {
-        database_url: sqlite_url(&dir, "memory.db"),
-        model_dir,
-        noise_seed: 0,
-    })
-    .await
-    .expect("services start");
+    let services = memory_db_services(&dir, model_dir).await;
     let engine = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "t/");
     let mut s = spec(Method::Awm);
@@ -323,29 +322,7 @@ async fn grpc_wiring_gives_the_in_process_results() {
         .await
         .expect("submitted")
         .into_inner();
-    let mut done = None;
-    for _ in 0..1200 {
-        let r = client
-            .get_run(pb::GetRunRequest {
-                run_id: run.run_id.clone(),
-                include_episodes: true,
-            })
-            .await
-            .expect("get run")
-            .into_inner();
-        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
-            done = Some(r);
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
-    let done = done.expect("the run ends within 120 s");
-    assert_eq!(
-        done.state,
-        pb::RunState::Succeeded as i32,
-        "{:?}",
-        done.error
-    );
+    let done = succeeded_run(&mut client, &run.run_id).await;
     assert_eq!(done.episodes.len(), EPISODES);
     for (wire, local) in done.episodes.iter().zip(&in_process_awm) {
         let l = &local.record;
@@ -384,13 +361,7 @@ async fn custom_episodes_run_in_generated_houses() {
     use tpmddn_orchestrator::executor::{CustomEpisode, CustomGoal};
     let Some(model_dir) = model_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let services = local_services(&LocalConfig {
-        database_url: sqlite_url(&dir, "memory.db"),
-        model_dir,
-        noise_seed: 0,
-    })
-    .await
-    .expect("services start");
+    let services = memory_db_services(&dir, model_dir).await;
     let engine = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "c/");
     let custom = CustomEpisode {
@@ -531,13 +502,7 @@ async fn custom_episodes_run_in_house_json_and_ithor_rooms() {
     use tpmddn_orchestrator::executor::CustomGoal;
     let Some(model_dir) = model_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let services = local_services(&LocalConfig {
-        database_url: sqlite_url(&dir, "memory.db"),
-        model_dir,
-        noise_seed: 0,
-    })
-    .await
-    .expect("services start");
+    let services = memory_db_services(&dir, model_dir).await;
     let dataset = val_dataset();
     let houses = Arc::new(SimulatorEngine::default());
     let in_process = Executor::new(
@@ -660,29 +625,7 @@ async fn custom_episodes_run_in_house_json_and_ithor_rooms() {
         .await
         .expect("submitted")
         .into_inner();
-    let mut done = None;
-    for _ in 0..1200 {
-        let r = client
-            .get_run(pb::GetRunRequest {
-                run_id: run.run_id.clone(),
-                include_episodes: true,
-            })
-            .await
-            .expect("get run")
-            .into_inner();
-        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
-            done = Some(r);
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
-    let done = done.expect("the run ends within 120 s");
-    assert_eq!(
-        done.state,
-        pb::RunState::Succeeded as i32,
-        "{:?}",
-        done.error
-    );
+    let done = succeeded_run(&mut client, &run.run_id).await;
     assert_eq!(done.episodes.len(), 1);
     let wire = &done.episodes[0];
     assert_eq!(wire.house_id, HOUSE_NAME);
@@ -741,13 +684,7 @@ fn house_json_request(name: &str, json: &str) -> pb::SubmitRunRequest {
 async fn bad_house_json_is_refused_over_the_api() {
     let Some(model_dir) = model_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let services = local_services(&LocalConfig {
-        database_url: sqlite_url(&dir, "memory.db"),
-        model_dir,
-        noise_seed: 0,
-    })
-    .await
-    .expect("services start");
+    let services = memory_db_services(&dir, model_dir).await;
     let engine = Arc::new(SimulatorEngine::default());
     let executor = Arc::new(Executor::new(
         val_dataset(),
@@ -839,4 +776,28 @@ async fn bad_house_json_is_refused_over_the_api() {
         .expect("list runs")
         .into_inner();
     assert!(runs.runs.is_empty(), "{:?}", runs.runs);
+}
+
+/// The run `run_id` once it has ended (polled every 100 ms for up to 120 s), checked to have
+/// succeeded, with its episodes.
+async fn succeeded_run(
+    client: &mut EpisodesClient<tonic::transport::Channel>,
+    run_id: &str,
+) -> pb::Run {
+    for _ in 0..1200 {
+        let r = client
+            .get_run(pb::GetRunRequest {
+                run_id: run_id.to_string(),
+                include_episodes: true,
+            })
+            .await
+            .expect("get run")
+            .into_inner();
+        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
+            assert_eq!(r.state, pb::RunState::Succeeded as i32, "{:?}", r.error);
+            return r;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    panic!("run {run_id} did not end within 120 s");
 }
