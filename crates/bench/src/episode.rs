@@ -10,7 +10,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use tpmddn_core::ports::EpisodeResolver;
-use tpmddn_core::scene::SceneSource;
+use tpmddn_core::scene::{SceneObject, SceneSource};
 use tpmddn_core::{AgentPose, CoreError};
 use tpmddn_simulator::catalogue::AssetSplit;
 use tpmddn_simulator::generator::{GENERATOR_VERSION, GeneratorConfig, MAX_ROOMS, house_id};
@@ -165,6 +165,17 @@ pub struct TargetObject {
     pub object_type: String,
     /// The room holding its centre.
     pub room_id: Option<String>,
+}
+
+impl From<&SceneObject> for TargetObject {
+    fn from(o: &SceneObject) -> Self {
+        TargetObject {
+            id: o.id,
+            name: o.name.clone(),
+            object_type: o.object_type.clone(),
+            room_id: o.room_id.clone(),
+        }
+    }
 }
 
 /// One subtask of an episode.

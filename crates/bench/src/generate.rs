@@ -360,15 +360,7 @@ fn house_episodes(
         candidates.push(Candidate {
             demand: d,
             usage_key: k,
-            objects: present
-                .iter()
-                .map(|o| TargetObject {
-                    id: o.id,
-                    name: o.name.clone(),
-                    object_type: o.object_type.clone(),
-                    room_id: o.room_id.clone(),
-                })
-                .collect(),
+            objects: present.iter().map(|&o| TargetObject::from(o)).collect(),
             footprints,
             region,
             region_rooms,

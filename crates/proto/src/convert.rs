@@ -441,21 +441,14 @@ fn check_len(
     Ok(())
 }
 
-/// A wire buffer of a frame and its field name; for a raw buffer, the bytes a pixel.
-struct RawOrRuns {
-    bytes: Bytes,
-    name: &'static str,
+/// One of a frame's pixel buffers as it came over the wire: raw (`bytes_per_pixel` bytes a
+/// pixel) or run-length coded, in the two fields named `raw_name` and `runs_name`.
+struct PixelBuffer {
+    raw: Bytes,
+    runs: Bytes,
+    raw_name: &'static str,
+    runs_name: &'static str,
     bytes_per_pixel: u64,
-}
-
-impl RawOrRuns {
-    fn new(bytes: Bytes, name: &'static str, bytes_per_pixel: u64) -> Self {
-        RawOrRuns {
-            bytes,
-            name,
-            bytes_per_pixel,
-        }
-    }
 }
 
 /// A wire frame's shape and field path, for decoding its pixel buffers.
@@ -468,36 +461,38 @@ struct Shape<'a> {
 impl Shape<'_> {
     /// The pixel buffer sent either raw or as runs (not both): the runs decoded by
     /// `from_runs`, else the raw buffer, its length checked, converted by `from_raw`.
-    fn raw_or_runs<T>(
+    fn decode<T>(
         &self,
-        raw: RawOrRuns,
-        coded: RawOrRuns,
+        buffer: PixelBuffer,
         from_raw: impl FnOnce(Bytes) -> T,
         from_runs: impl FnOnce(&[u8], usize, &str) -> Result<T, CoreError>,
     ) -> Result<T, CoreError> {
         let (width, height) = (self.width, self.height);
         let pixels = u64::from(width) * u64::from(height);
-        match (raw.bytes.is_empty(), coded.bytes.is_empty()) {
+        match (buffer.raw.is_empty(), buffer.runs.is_empty()) {
             (false, false) => Err(invalid(
-                &path(self.field, coded.name),
-                format!("is set together with {} (send one of them)", raw.name),
+                &path(self.field, buffer.runs_name),
+                format!(
+                    "is set together with {} (send one of them)",
+                    buffer.raw_name
+                ),
             )),
             (true, false) => {
                 let pixels = usize::try_from(pixels).map_err(|_| {
                     invalid(self.field, format!("shape {width}x{height} is too large"))
                 })?;
-                from_runs(&coded.bytes, pixels, &path(self.field, coded.name))
+                from_runs(&buffer.runs, pixels, &path(self.field, buffer.runs_name))
             }
             _ => {
                 check_len(
-                    &path(self.field, raw.name),
-                    raw.bytes.len(),
+                    &path(self.field, buffer.raw_name),
+                    buffer.raw.len(),
                     pixels,
-                    raw.bytes_per_pixel,
+                    buffer.bytes_per_pixel,
                     width,
                     height,
                 )?;
-                Ok(from_raw(raw.bytes))
+                Ok(from_raw(buffer.raw))
             }
         }
     }
@@ -520,9 +515,14 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         height,
         field,
     };
-    let rgb = shape.raw_or_runs(
-        RawOrRuns::new(frame.rgb, "rgb", 3),
-        RawOrRuns::new(frame.rgb_runs, "rgb_runs", 0),
+    let rgb = shape.decode(
+        PixelBuffer {
+            raw: frame.rgb,
+            runs: frame.rgb_runs,
+            raw_name: "rgb",
+            runs_name: "rgb_runs",
+            bytes_per_pixel: 3,
+        },
         Vec::from,
         runs::decode_rgb_runs,
     )?;
@@ -534,9 +534,14 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         width,
         height,
     )?;
-    let instance = shape.raw_or_runs(
-        RawOrRuns::new(frame.instance, "instance", 4),
-        RawOrRuns::new(frame.instance_runs, "instance_runs", 0),
+    let instance = shape.decode(
+        PixelBuffer {
+            raw: frame.instance,
+            runs: frame.instance_runs,
+            raw_name: "instance",
+            runs_name: "instance_runs",
+            bytes_per_pixel: 4,
+        },
         |raw| u32_from_le_bytes(&raw),
         runs::decode_instance_runs,
     )?;

@@ -5,44 +5,19 @@
 //!
 //! `cargo bench -p tpmddn-mapping --bench integrate`
 
+mod common;
+
 use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use tpmddn_core::Frame;
 use tpmddn_core::memory::{MemoryBank, NewEpisode};
 use tpmddn_core::perception::{Mapper, MappingSettings};
-use tpmddn_core::scene::{AgentConfig, SceneSource};
 use tpmddn_mapping::detectors::{GT_MIN_PIXELS, ground_truth_detections};
 use tpmddn_mapping::{MappingEngine, observe};
 use tpmddn_memory::SqlMemoryBank;
-use tpmddn_simulator::SimulatorEngine;
-use tpmddn_simulator::render::FrameBuffers;
-
-fn panorama() -> Vec<Frame> {
-    let sim = SimulatorEngine::default();
-    let agent = AgentConfig::default();
-    let house = sim
-        .prepare(
-            &SceneSource::Generated {
-                seed: 21,
-                rooms: None,
-                asset_split: Some("val".into()),
-            },
-            &agent,
-        )
-        .expect("house");
-    let pose = house.random_pose(100, 30.0, &agent).expect("pose");
-    let mut buffers = FrameBuffers::new(agent.width, agent.height);
-    (0..12)
-        .map(|k| {
-            let p = tpmddn_core::AgentPose::new(pose.x, pose.z, pose.yaw_deg + 30.0 * k as f64);
-            house.frame(&p, &agent, &mut buffers)
-        })
-        .collect()
-}
 
 fn bench(c: &mut Criterion) {
-    let frames = panorama();
+    let frames = common::panorama();
     let settings = MappingSettings::default();
     let detections: Vec<_> = frames
         .iter()

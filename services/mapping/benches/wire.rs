@@ -4,37 +4,13 @@
 //!
 //! `cargo bench -p tpmddn-mapping --bench wire`
 
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use prost::Message;
 use tpmddn_core::Frame;
-use tpmddn_core::scene::{AgentConfig, SceneSource};
 use tpmddn_proto::convert::{frames_from_wire, u32_to_le_bytes};
 use tpmddn_proto::v1 as pb;
-use tpmddn_simulator::SimulatorEngine;
-use tpmddn_simulator::render::FrameBuffers;
-
-fn panorama() -> Vec<Frame> {
-    let sim = SimulatorEngine::default();
-    let agent = AgentConfig::default();
-    let house = sim
-        .prepare(
-            &SceneSource::Generated {
-                seed: 21,
-                rooms: None,
-                asset_split: Some("val".into()),
-            },
-            &agent,
-        )
-        .expect("house");
-    let pose = house.random_pose(100, 30.0, &agent).expect("pose");
-    let mut buffers = FrameBuffers::new(agent.width, agent.height);
-    (0..12)
-        .map(|k| {
-            let p = tpmddn_core::AgentPose::new(pose.x, pose.z, pose.yaw_deg + 30.0 * k as f64);
-            house.frame(&p, &agent, &mut buffers)
-        })
-        .collect()
-}
 
 /// The message of `frame` with RGB and segmentation raw (no runs).
 fn raw_message(frame: &Frame) -> pb::Frame {
@@ -56,7 +32,7 @@ fn decode(bytes: &[u8]) -> Vec<Frame> {
 }
 
 fn bench(c: &mut Criterion) {
-    let frames = panorama();
+    let frames = common::panorama();
     let coded = encode(frames.iter().map(pb::Frame::from).collect());
     let raw = encode(frames.iter().map(raw_message).collect());
     println!(

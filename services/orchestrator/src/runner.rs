@@ -161,12 +161,7 @@ impl Executor {
                 .objects
                 .iter()
                 .filter(|o| goal.object_types.contains(&o.object_type))
-                .map(|o| TargetObject {
-                    id: o.id,
-                    name: o.name.clone(),
-                    object_type: o.object_type.clone(),
-                    room_id: o.room_id.clone(),
-                })
+                .map(TargetObject::from)
                 .collect();
             if objects.is_empty() {
                 return Err(CoreError::invalid_argument(format!(

@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tpmddn_core::AgentPose;
 use tpmddn_core::planning::{GridCell, PlanTarget, PlannerSettings, PlanningGrid};
-use tpmddn_core::scene::AgentConfig;
+use tpmddn_core::scene::{AgentConfig, SceneObject};
 use tpmddn_simulator::engine::PreparedHouse;
 
 use crate::ground_truth::{blocking_object_ids, ground_truth_grid};
@@ -77,31 +77,14 @@ pub fn sample_tasks(
             continue;
         }
         let o = objects[rng.random_range(0..objects.len())];
-        let object_xz = [o.center[0], o.center[2]];
-        let reachable = house
-            .grid
-            .nearest_free(object_xz[0], object_xz[1], EPSILON_DIS_M)
-            .is_some_and(|(c, r)| {
-                house
-                    .grid
-                    .geodesic_distance([x, z], house.grid.center_of(c, r))
-                    .is_some()
-            });
-        out.push(Task {
-            start,
-            object_id: o.id,
-            object_type: o.object_type.clone(),
-            object_xz,
-            reachable,
-        });
+        out.push(task(house, start, o));
     }
     out
 }
 
-/// The task of going from `start` to the object `object_id` of `house`, with its
-/// reachability judged as [`sample_tasks`] does; `None` for an unknown object.
-pub fn task_to_object(house: &PreparedHouse, start: AgentPose, object_id: u32) -> Option<Task> {
-    let o = house.scene.object(object_id)?;
+/// The task from `start` to `o`: reachable when a free cell within ε_dis of the object's
+/// centre has a geodesic path from the start.
+fn task(house: &PreparedHouse, start: AgentPose, o: &SceneObject) -> Task {
     let object_xz = [o.center[0], o.center[2]];
     let reachable = house
         .grid
@@ -112,13 +95,19 @@ pub fn task_to_object(house: &PreparedHouse, start: AgentPose, object_id: u32) -
                 .geodesic_distance([start.x, start.z], house.grid.center_of(c, r))
                 .is_some()
         });
-    Some(Task {
+    Task {
         start,
         object_id: o.id,
         object_type: o.object_type.clone(),
         object_xz,
         reachable,
-    })
+    }
+}
+
+/// The task of going from `start` to the object `object_id` of `house`, with its
+/// reachability judged as [`sample_tasks`] does; `None` for an unknown object.
+pub fn task_to_object(house: &PreparedHouse, start: AgentPose, object_id: u32) -> Option<Task> {
+    house.scene.object(object_id).map(|o| task(house, start, o))
 }
 
 /// Of `object_ids`, the task to the object nearest `start` along the navigable grid (the
