@@ -303,24 +303,12 @@ fn error_record(
     e: &BenchError,
     settings: &EvalSettings,
 ) -> EpisodeRecord {
-    EpisodeRecord {
-        episode_id: ep.episode_id.clone(),
+    EpisodeRecord::failed(
+        &ep.episode_id,
+        Some(ep),
+        agent,
         repeat,
-        agent: agent.to_string(),
-        house_id: ep.house.house_id.clone(),
-        instruction: ep.instruction.clone(),
-        stop_reason: StopReason::Error,
-        success: false,
-        steps: 0,
-        max_steps: settings.max_steps.unwrap_or(ep.max_steps),
-        panoramas: 0,
-        path_length_m: 0.0,
-        subtasks: Vec::new(),
-        isr: 0.0,
-        ispl: 0.0,
-        wall_time_s: 0.0,
-        start_pose: ep.start_pose,
-        actions: Vec::new(),
-        error: Some(e.to_string()),
-    }
+        settings.max_steps.unwrap_or(ep.max_steps),
+        e.to_string(),
+    )
 }

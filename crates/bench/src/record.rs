@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 use tpmddn_core::{Action, AgentPose};
 
+use crate::episode::Episode;
 use crate::measures::{
     IndependentSuccess, Ispl, MeasureValues, PathLength, StepCount, SubtaskSplMeasure,
     SubtaskSuccess, Success,
@@ -91,6 +92,41 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// The record of an episode that could not be run at all: stop reason `Error`, the cause
+    /// in `error`, nothing scored. `episode` (when known) gives the house, instruction and
+    /// start pose.
+    pub fn failed(
+        episode_id: &str,
+        episode: Option<&Episode>,
+        agent: &str,
+        repeat: u32,
+        max_steps: u32,
+        error: String,
+    ) -> Self {
+        EpisodeRecord {
+            episode_id: episode_id.to_string(),
+            repeat,
+            agent: agent.to_string(),
+            house_id: episode
+                .map(|e| e.house.house_id.clone())
+                .unwrap_or_default(),
+            instruction: episode.map(|e| e.instruction.clone()).unwrap_or_default(),
+            stop_reason: StopReason::Error,
+            success: false,
+            steps: 0,
+            max_steps,
+            panoramas: 0,
+            path_length_m: 0.0,
+            subtasks: Vec::new(),
+            isr: 0.0,
+            ispl: 0.0,
+            wall_time_s: 0.0,
+            start_pose: episode.map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
+            actions: Vec::new(),
+            error: Some(error),
+        }
+    }
+
     /// Fills the measure-derived fields (success, steps, path, subtasks, ISR, ISPL) from
     /// `values`; `texts` and `demand_ids` are the subtasks' texts and demand ids.
     pub fn fill_from(&mut self, values: &MeasureValues, texts: &[String], demand_ids: &[String]) {

@@ -16,7 +16,7 @@ use tpmddn_bench::episode::{Dataset, Episode, EpisodeHouse, SubtaskSpec, TargetO
 use tpmddn_bench::error::BenchError;
 use tpmddn_bench::eval::{EvalSettings, Evaluator};
 use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
-use tpmddn_bench::record::{EpisodeRecord, StopReason};
+use tpmddn_bench::record::EpisodeRecord;
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
 use tpmddn_core::perception::MappingSettings;
 use tpmddn_core::ports::Simulator;
@@ -358,37 +358,16 @@ impl Executor {
     ) -> EpisodeRun {
         let episode = self.episode(spec, episode_id).ok();
         EpisodeRun {
-            record: EpisodeRecord {
-                episode_id: episode_id.to_string(),
+            record: EpisodeRecord::failed(
+                episode_id,
+                episode.as_ref(),
+                spec.method.name(),
                 repeat,
-                agent: spec.method.name().to_string(),
-                house_id: episode
-                    .as_ref()
-                    .map(|e| e.house.house_id.clone())
-                    .unwrap_or_default(),
-                instruction: episode
-                    .as_ref()
-                    .map(|e| e.instruction.clone())
-                    .unwrap_or_default(),
-                stop_reason: StopReason::Error,
-                success: false,
-                steps: 0,
-                max_steps: spec
-                    .max_steps
+                spec.max_steps
                     .or(episode.as_ref().map(|e| e.max_steps))
                     .unwrap_or(DEFAULT_MAX_STEPS),
-                panoramas: 0,
-                path_length_m: 0.0,
-                subtasks: Vec::new(),
-                isr: 0.0,
-                ispl: 0.0,
-                wall_time_s: 0.0,
-                start_pose: episode
-                    .as_ref()
-                    .map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
-                actions: Vec::new(),
-                error: Some(error.to_string()),
-            },
+                error.to_string(),
+            ),
             subtasks: Vec::new(),
             steps: Vec::new(),
             status_events: Vec::new(),
