@@ -70,8 +70,10 @@ pub struct EmbeddedConfig {
     pub fit_top_k: usize,
     /// ... and scores at least this.
     pub min_fit_score: f32,
-    /// StatusMLLM: a detection completes a subtask when its type ranks in the top this many
-    /// (or is a candidate type, or the current target's type within `fit_top_k`).
+    /// StatusMLLM: a detection completes a subtask only when its type ranks in the top this
+    /// many for the subtask's text. The default, 1, is strict: on the val split with the
+    /// earlier rule (any of BreakLLM's candidates, or the top 3, or the target's type in the
+    /// top 5) SR was 36.0, with the top 2 37.0, with the top 1 39.0.
     pub status_top_k: usize,
     /// StatusMLLM: the success distance, metres (the benchmark's 1.5 m).
     pub success_distance_m: f64,
@@ -98,7 +100,7 @@ impl Default for EmbeddedConfig {
             candidates: 3,
             fit_top_k: 5,
             min_fit_score: 0.2,
-            status_top_k: 3,
+            status_top_k: 1,
             success_distance_m: 1.5,
             min_area_fraction: 0.0005,
             explore_sectors: 8,
@@ -537,17 +539,13 @@ impl Inner {
                 let Some((rank, score)) = rank_of(&ranks, &d.object_type) else {
                     continue;
                 };
-                let candidate = subtask
-                    .candidate_types
-                    .iter()
-                    .any(|c| c.eq_ignore_ascii_case(&d.object_type));
                 let targeted = last_target.is_some_and(|t| {
                     t.subtask_index == k && t.target_object.eq_ignore_ascii_case(&d.object_type)
                 });
-                let fits = candidate
-                    || (rank < self.config.status_top_k && score >= self.config.min_fit_score)
-                    || (targeted && rank < self.config.fit_top_k);
-                if !fits {
+                // Strict: only the types that fit the demand best confirm it. The agent stops
+                // at every target it reaches anyway (the Done is scored whatever the verdict),
+                // so a rejection costs more search, an acceptance ends it.
+                if rank >= self.config.status_top_k {
                     continue;
                 }
                 let adjusted = score + if targeted { 0.05 } else { 0.0 };

@@ -353,6 +353,24 @@ fn frame_with_small(class: &str, side: usize, depth: f32) -> Frame {
 }
 
 #[tokio::test]
+async fn status_confirms_a_subtask_only_with_its_best_fitting_type() {
+    let b = model_or_skip!();
+    let c = context(&["sit down and watch a film"], vec![]);
+    let judge = |class: &str| StatusRequest {
+        episode_id: "e".into(),
+        reasoner: ReasonerSpec::default(),
+        context: Some(c.clone()),
+        frame: frame_with(class, 1.0),
+    };
+    // BreakLLM lists a laptop among the film's candidates (second, after the television),
+    // but only the best fit confirms the subtask: at a laptop the agent keeps looking.
+    let laptop = b.update_status(judge("Laptop")).await.unwrap();
+    assert_eq!(laptop.completed_subtask, None, "{}", laptop.reason);
+    let tv = b.update_status(judge("Television")).await.unwrap();
+    assert_eq!(tv.completed_subtask, Some(0), "{}", tv.reason);
+}
+
+#[tokio::test]
 async fn status_sees_a_small_object_close_by_but_not_a_speck() {
     let b = model_or_skip!();
     let c = context(&["have a piece of fruit for a snack"], vec![]);

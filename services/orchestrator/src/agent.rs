@@ -13,8 +13,12 @@
 //!   grids and the actions to the next waypoints. A failed action goes to the Adaptive Error
 //!   Corrector, which replans (BlockCorrect, BeyondCorrect) or reports a loop.
 //! * **Fast tempo**, once the plan to an object is spent or the agent is within ε_dis of it:
-//!   the specialist policy acts on the current frame; when it says Done, StatusMLLM judges from
-//!   the frame which subtask was completed and updates the status.
+//!   the specialist policy acts on the current frame (when the map puts the object in reach
+//!   but out of view, the agent first tilts its camera toward the object's remembered height);
+//!   when it says Done, the agent stops there (the Done is scored) and StatusMLLM judges from
+//!   the frame which subtask, if any, was completed and updates the status.
+//! * An object whose surroundings the map has no floor for yet is approached through the
+//!   known floor nearest it (reachable from the agent), and looked at again from there.
 //! * The feedback of every target (Success, Obstructed, Out-of-Bounds or another failure) is
 //!   recorded in target memory, so LocateLLM avoids a target that failed `n_tolerance` times.
 //!
@@ -40,8 +44,8 @@ use tpmddn_core::memory::{
 };
 use tpmddn_core::perception::{GridLayer, Mapper, MappingSettings};
 use tpmddn_core::planning::{
-    ActRequest, CorrectOutcome, CorrectRequest, Correction, FailureEvent, GridCell, PlanOutcome,
-    PlanRequest, PlanTarget, Planner, PlannerSettings, PlanningGrid, Policy,
+    ActRequest, CorrectOutcome, CorrectRequest, Correction, FailureEvent, GridCell, NoPathReason,
+    Plan, PlanOutcome, PlanRequest, PlanTarget, Planner, PlannerSettings, PlanningGrid, Policy,
 };
 use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError, ErrorKind, Frame};
 
@@ -130,6 +134,11 @@ impl Default for AgentSettings {
     }
 }
 
+/// The highest the agent's camera tilts up (negative horizon), degrees: AI2-THOR's range.
+const MIN_HORIZON_DEG: f64 = -30.0;
+/// The lowest the agent's camera tilts down, degrees: AI2-THOR's range.
+const MAX_HORIZON_DEG: f64 = 60.0;
+
 /// The target being pursued.
 #[derive(Debug, Clone, PartialEq)]
 struct Target {
@@ -138,9 +147,14 @@ struct Target {
     object_id: Option<u64>,
     position: [f64; 2],
     bbox: Option<[f64; 4]>,
+    /// Height (world y) of the remembered object's centre, metres.
+    center_y: Option<f64>,
     explore: bool,
     /// Whether the slow tempo already turned the agent to face it.
     faced: bool,
+    /// The known floor point the current plan heads for instead, when the map has no
+    /// navigable cell near the object yet (world x, z, metres).
+    via: Option<[f64; 2]>,
 }
 
 impl Target {
@@ -160,6 +174,33 @@ impl Target {
             Action::RotateLeft
         };
         vec![turn; n.unsigned_abs() as usize]
+    }
+
+    /// The camera tilt (LookUp or LookDown, `tilt_step_deg` each) that brings the remembered
+    /// object's centre nearer the middle of the view of a camera `camera_height_m` above the
+    /// floor at `pose`, within the camera's tilt range; `None` when the current tilt is already
+    /// the nearest to it, or the object's height is unknown.
+    fn gaze_action(
+        &self,
+        pose: AgentPose,
+        camera_height_m: f64,
+        tilt_step_deg: f64,
+    ) -> Option<Action> {
+        let height = self.center_y?;
+        let planar = (self.position[0] - pose.x)
+            .hypot(self.position[1] - pose.z)
+            .max(0.1);
+        // Horizon is positive looking down.
+        let want = -(height - camera_height_m).atan2(planar).to_degrees();
+        let want = ((want / tilt_step_deg).round() * tilt_step_deg)
+            .clamp(MIN_HORIZON_DEG, MAX_HORIZON_DEG);
+        if (want - pose.horizon_deg).abs() < 0.5 * tilt_step_deg {
+            None
+        } else if want < pose.horizon_deg {
+            Some(Action::LookUp)
+        } else {
+            Some(Action::LookDown)
+        }
     }
 
     fn plan_target(&self) -> PlanTarget {
@@ -466,20 +507,21 @@ impl TempoAgent {
         let subtask_index = answer.subtask_index;
         Ok(Some(match answer.decision {
             LocateDecision::Target(t) => {
-                let bbox = t.object_id.and_then(|id| {
-                    self.objects
-                        .iter()
-                        .find(|o| o.object_id == id)
-                        .map(|o| o.bbox_xz)
-                });
+                let remembered = t
+                    .object_id
+                    .and_then(|id| self.objects.iter().find(|o| o.object_id == id));
+                let bbox = remembered.map(|o| o.bbox_xz);
+                let center_y = remembered.map(|o| o.center_y);
                 Target {
                     subtask_index,
                     object_class: t.object_class,
                     object_id: t.object_id,
                     position: t.position,
                     bbox,
+                    center_y,
                     explore: false,
                     faced: false,
+                    via: None,
                 }
             }
             LocateDecision::Explore(e) => {
@@ -498,8 +540,10 @@ impl TempoAgent {
                     object_id: None,
                     position,
                     bbox: None,
+                    center_y: None,
                     explore: true,
                     faced: false,
+                    via: None,
                 }
             }
         }))
@@ -538,8 +582,10 @@ impl TempoAgent {
                             object_id: Some(o.object_id),
                             position: o.center_xz,
                             bbox: Some(o.bbox_xz),
+                            center_y: Some(o.center_y),
                             explore: false,
                             faced: false,
+                            via: None,
                         },
                     ));
                 }
@@ -562,8 +608,10 @@ impl TempoAgent {
             object_id: None,
             position,
             bbox: None,
+            center_y: None,
             explore: true,
             faced: false,
+            via: None,
         }
     }
 
@@ -668,6 +716,22 @@ impl TempoAgent {
                     break;
                 }
                 PlanOutcome::NoPath(n) => {
+                    if n.reason == NoPathReason::NoAffordance
+                        && !target.explore
+                        && let Some(plan) = self.approach_plan(pose, &target).await?
+                    {
+                        // No floor known near the object yet: head for the known floor
+                        // nearest it, and look again from there.
+                        self.mode = Mode::Slow {
+                            until_replan: plan
+                                .waypoint_action_ends
+                                .first()
+                                .map_or(plan.actions.len(), |&e| (e as usize).max(1)),
+                            actions: plan.actions,
+                            cursor: 0,
+                        };
+                        break;
+                    }
                     let why = format!("no path: {:?}: {}", n.reason, n.detail);
                     self.end_target(TargetFeedback::OtherFailure(why), step)
                         .await?;
@@ -684,6 +748,56 @@ impl TempoAgent {
         }
         // A plan or the fast tempo is under way: the caller takes its next action.
         Ok(None)
+    }
+
+    /// A plan toward the navigable cell of the agent's grid nearest the pursued object, when
+    /// that cell is at least a metre from `pose` and the plan has actions (recorded as the
+    /// target's `via`); `None` otherwise.
+    async fn approach_plan(
+        &mut self,
+        pose: AgentPose,
+        target: &Target,
+    ) -> Result<Option<Plan>, BenchError> {
+        let Some(grid) = self.grid.clone() else {
+            return Ok(None);
+        };
+        let object = target.plan_target();
+        let g = grid.geometry;
+        let mut nearest: Option<(f64, [f64; 2])> = None;
+        for (c, r) in reachable_cells(&grid, pose) {
+            let p = g.center_of(c, r);
+            let d = object.distance_xz(p[0], p[1]);
+            if nearest.is_none_or(|(best, _)| d < best) {
+                nearest = Some((d, p));
+            }
+        }
+        let Some((_, via)) = nearest else {
+            return Ok(None);
+        };
+        if (via[0] - pose.x).hypot(via[1] - pose.z) < 1.0 {
+            return Ok(None);
+        }
+        let request = PlanRequest {
+            episode_id: self.episode_key.clone(),
+            start: pose,
+            target: PlanTarget {
+                position: via,
+                object_bbox: None,
+                object_class: object.object_class,
+            },
+            settings: self.settings.planner,
+            grid: Some(grid),
+            include_affordance: false,
+        };
+        match self.services.planner.plan(request).await.map_err(err)? {
+            PlanOutcome::Plan(plan) if !plan.actions.is_empty() => {
+                if let Some(t) = self.target.as_mut() {
+                    t.via = Some(via);
+                }
+                Ok(Some(plan))
+            }
+            _ => Ok(None),
+        }
     }
 
     /// Declares the pursued subtask done without StatusMLLM.
@@ -760,10 +874,25 @@ impl TempoAgent {
             .map_err(err)?;
         self.stats.fast_s += started.elapsed().as_secs_f64();
         // The agent's own map may already place it within ε_dis of the target, in view.
-        let arrived = self.arrived(sensors.pose, &target)
+        let near = self.arrived(sensors.pose, &target);
+        let in_view = near
             && visible_types_within(&frame, self.settings.fast_radius_m)
                 .iter()
                 .any(|t| t.eq_ignore_ascii_case(&target.object_class));
+        if near && !in_view {
+            // Near it and facing it, but it is out of the view: above or below. Look where
+            // the map puts it.
+            let camera_height_m = frame.world_from_camera.translation.vector.y;
+            if let Some(look) = target.gaze_action(
+                sensors.pose,
+                camera_height_m,
+                self.settings.planner.rotate_step_deg,
+            ) {
+                self.mode = Mode::Fast { spent: spent + 1 };
+                return Ok(Some(self.choose(look, Tempo::Fast)));
+            }
+        }
+        let arrived = in_view;
         if answer.action != Action::Done && !arrived {
             self.mode = Mode::Fast { spent: spent + 1 };
             return Ok(Some(self.choose(answer.action, Tempo::Fast)));
@@ -804,13 +933,15 @@ impl TempoAgent {
             repeat: self.repeat,
             judgement,
         });
-        match judged.completed_subtask {
-            Some(k) if self.status.get(k as usize) == Some(&false) => {
-                self.set_done(k, step).await?;
-                Ok(Some(self.choose(Action::Done, Tempo::Fast)))
-            }
-            _ => Ok(None),
+        if let Some(k) = judged.completed_subtask
+            && self.status.get(k as usize) == Some(&false)
+        {
+            self.set_done(k, step).await?;
         }
+        // The specialist said Done (or the map puts the target in reach): the agent stops
+        // there, as the paper's fast tempo does, and StatusMLLM's verdict only decides what
+        // is still pending.
+        Ok(Some(self.choose(Action::Done, Tempo::Fast)))
     }
 
     /// Whether the target's remembered floor box is within ε_dis (less a 0.15 m margin) of
@@ -1094,6 +1225,10 @@ impl Agent for TempoAgent {
                                 self.end_target(TargetFeedback::Success, sensors.steps)
                                     .await?;
                             }
+                            Some(t) if t.via.is_some() => {
+                                // Only near the object's floor: look again (a slow round).
+                                self.mode = Mode::Idle;
+                            }
                             Some(_) if self.settings.variant == Variant::InstructNavLike => {
                                 return Ok(Some(self.declare_done(sensors.steps).await?));
                             }
@@ -1161,6 +1296,47 @@ pub fn fill_unknown_near(grid: &mut PlanningGrid, stood: &[[f64; 2]], radius_m: 
             }
         }
     }
+}
+
+/// The navigable cells of `grid` joined to the cell under `pose` by navigable cells (8-connected),
+/// as (col, row); empty when `pose` is not on a navigable cell.
+pub fn reachable_cells(grid: &PlanningGrid, pose: AgentPose) -> Vec<(usize, usize)> {
+    let g = grid.geometry;
+    let Some(start) = g.cell_of(pose.x, pose.z) else {
+        return Vec::new();
+    };
+    if grid.get(start.0, start.1) != GridCell::Navigable {
+        return Vec::new();
+    }
+    let mut seen = vec![false; g.len()];
+    seen[g.index(start.0, start.1)] = true;
+    let mut out = vec![start];
+    let mut next = 0;
+    while let Some(&(c, r)) = out.get(next) {
+        next += 1;
+        for (dc, dr) in [
+            (-1i64, -1i64),
+            (0, -1),
+            (1, -1),
+            (-1, 0),
+            (1, 0),
+            (-1, 1),
+            (0, 1),
+            (1, 1),
+        ] {
+            let (cc, rr) = (c as i64 + dc, r as i64 + dr);
+            if cc < 0 || rr < 0 || cc >= g.cols as i64 || rr >= g.rows as i64 {
+                continue;
+            }
+            let (cc, rr) = (cc as usize, rr as usize);
+            let i = g.index(cc, rr);
+            if !seen[i] && grid.get(cc, rr) == GridCell::Navigable {
+                seen[i] = true;
+                out.push((cc, rr));
+            }
+        }
+    }
+    out
 }
 
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
@@ -1232,4 +1408,84 @@ pub fn visible_types_within(frame: &Frame, max_m: f64) -> Vec<String> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tpmddn_core::planning::GridGeometry;
+
+    fn target_at(position: [f64; 2], center_y: Option<f64>) -> Target {
+        Target {
+            subtask_index: 0,
+            object_class: "Pot".into(),
+            object_id: Some(1),
+            position,
+            bbox: None,
+            center_y,
+            explore: false,
+            faced: true,
+            via: None,
+        }
+    }
+
+    #[test]
+    fn the_agent_looks_toward_the_remembered_height_of_its_target() {
+        let pose = AgentPose::new(0.0, 0.0, 0.0);
+        // A pot on a high shelf 0.7 m ahead (2.33 m up) is 52° above a level camera 1.5 m up,
+        // out of its 45° half field of view: look up (one step of 30°, the most allowed).
+        let high = target_at([0.0, 0.7], Some(2.33));
+        assert_eq!(high.gaze_action(pose, 1.5, 30.0), Some(Action::LookUp));
+        let looking_up = AgentPose {
+            horizon_deg: -30.0,
+            ..pose
+        };
+        assert_eq!(high.gaze_action(looking_up, 1.5, 30.0), None);
+        // A cup on a low table 0.8 m ahead (0.45 m up) is 53° below: look down twice.
+        let low = target_at([0.0, 0.8], Some(0.45));
+        assert_eq!(low.gaze_action(pose, 1.5, 30.0), Some(Action::LookDown));
+        let down_once = AgentPose {
+            horizon_deg: 30.0,
+            ..pose
+        };
+        assert_eq!(
+            low.gaze_action(down_once, 1.5, 30.0),
+            Some(Action::LookDown)
+        );
+        // At eye height, or with no remembered height: nothing to do.
+        assert_eq!(
+            target_at([0.0, 1.0], Some(1.4)).gaze_action(pose, 1.5, 30.0),
+            None
+        );
+        assert_eq!(
+            target_at([0.0, 1.0], None).gaze_action(pose, 1.5, 30.0),
+            None
+        );
+    }
+
+    #[test]
+    fn reachable_cells_stop_at_obstacles_and_unknown_cells() {
+        // 5 × 3 cells of 0.5 m: a navigable left patch, a wall column, a navigable right patch.
+        let geometry = GridGeometry {
+            origin_xz: [0.0, 0.0],
+            cell_m: 0.5,
+            cols: 5,
+            rows: 3,
+        };
+        let mut grid = PlanningGrid::filled(geometry, GridCell::Navigable).unwrap();
+        for r in 0..3 {
+            grid.set(2, r, GridCell::Obstacle);
+        }
+        grid.set(0, 2, GridCell::Unknown);
+        let left = reachable_cells(&grid, AgentPose::new(0.25, 0.25, 0.0));
+        assert_eq!(left.len(), 5, "{left:?}");
+        assert!(left.iter().all(|&(c, _)| c < 2));
+        assert!(!left.contains(&(0, 2)));
+        let right = reachable_cells(&grid, AgentPose::new(2.25, 1.25, 0.0));
+        assert_eq!(right.len(), 6);
+        assert!(right.iter().all(|&(c, _)| c > 2));
+        // Standing on the wall or off the grid: nothing.
+        assert!(reachable_cells(&grid, AgentPose::new(1.25, 0.25, 0.0)).is_empty());
+        assert!(reachable_cells(&grid, AgentPose::new(-1.0, 0.25, 0.0)).is_empty());
+    }
 }
