@@ -17,6 +17,8 @@
 //!   but out of view, the agent first tilts its camera toward the object's remembered height);
 //!   when it says Done, the agent stops there (the Done is scored) and StatusMLLM judges from
 //!   the frame which subtask, if any, was completed and updates the status.
+//! * A target already within ε_dis and in one of the slow round's panorama views is stopped
+//!   at there (Done, StatusMLLM on that view), without turning to face it first.
 //! * An object whose surroundings the map has no floor for yet is approached through the
 //!   known floor nearest it (reachable from the agent), and looked at again from there.
 //! * The feedback of every target (Success, Obstructed, Out-of-Bounds or another failure) is
@@ -275,6 +277,8 @@ pub struct TempoAgent {
     stats: TempoStats,
     ddn_types: Vec<String>,
     start: Option<AgentPose>,
+    /// The latest panorama's views (taken where the agent stands during a slow round).
+    panorama: Vec<Frame>,
 }
 
 fn err(e: CoreError) -> BenchError {
@@ -309,6 +313,7 @@ impl TempoAgent {
             stats: TempoStats::default(),
             ddn_types: Vec::new(),
             start: None,
+            panorama: Vec::new(),
         }
     }
 
@@ -447,6 +452,7 @@ impl TempoAgent {
             )
             .await
             .map_err(err)?;
+        self.panorama = frames;
         self.objects = self
             .services
             .mapper
@@ -666,8 +672,13 @@ impl TempoAgent {
             );
             let fast_allowed = !matches!(self.settings.variant, Variant::InstructNavLike);
             if !target.explore && fast_allowed && near <= self.settings.fast_radius_m {
+                let view = self.panorama_view(pose, &target);
                 self.target = Some(target);
-                self.approach(pose);
+                match view {
+                    // In reach and in one of the panorama's views already: stop here.
+                    Some(frame) => decision = Some(self.stop_at_target(frame, pose, step).await?),
+                    None => self.approach(pose),
+                }
                 break;
             }
             let Some(grid) = self.grid.clone() else {
@@ -897,8 +908,21 @@ impl TempoAgent {
             self.mode = Mode::Fast { spent: spent + 1 };
             return Ok(Some(self.choose(answer.action, Tempo::Fast)));
         }
+        self.stop_at_target(frame, sensors.pose, step)
+            .await
+            .map(Some)
+    }
+
+    /// The agent has reached the pursued target: Done, and StatusMLLM judges from `frame` (a
+    /// view from `pose` with the target in it) which subtask, if any, that completed.
+    async fn stop_at_target(
+        &mut self,
+        frame: Frame,
+        pose: AgentPose,
+        step: u32,
+    ) -> Result<Decision, BenchError> {
         if !self.settings.status_mllm {
-            return Ok(Some(self.declare_done(step).await?));
+            return self.declare_done(step).await;
         }
         // The navigation to the target succeeded; StatusMLLM judges whether it completes a
         // subtask (a reached target that does not stays in memory, so it is not chosen again
@@ -911,7 +935,7 @@ impl TempoAgent {
         let request = StatusRequest {
             episode_id: self.episode_key.clone(),
             reasoner: self.settings.reasoner.clone(),
-            context: Some(self.context(sensors.pose, step)),
+            context: Some(self.context(pose, step)),
             frame,
         };
         let judged = self
@@ -941,7 +965,25 @@ impl TempoAgent {
         // The specialist said Done (or the map puts the target in reach): the agent stops
         // there, as the paper's fast tempo does, and StatusMLLM's verdict only decides what
         // is still pending.
-        Ok(Some(self.choose(Action::Done, Tempo::Fast)))
+        Ok(self.choose(Action::Done, Tempo::Fast))
+    }
+
+    /// The view of the latest panorama (taken at `pose`) that shows `target`'s class within
+    /// ε_dis, when the remembered object is within ε_dis less a 0.15 m margin of `pose`.
+    fn panorama_view(&self, pose: AgentPose, target: &Target) -> Option<Frame> {
+        if target.explore
+            || target.plan_target().distance_xz(pose.x, pose.z) > self.settings.fast_radius_m - 0.15
+        {
+            return None;
+        }
+        self.panorama
+            .iter()
+            .find(|f| {
+                visible_types_within(f, self.settings.fast_radius_m)
+                    .iter()
+                    .any(|t| t.eq_ignore_ascii_case(&target.object_class))
+            })
+            .cloned()
     }
 
     /// Whether the target's remembered floor box is within ε_dis (less a 0.15 m margin) of
@@ -1118,6 +1160,7 @@ impl Agent for TempoAgent {
         self.instruction = task.instruction.to_string();
         self.max_steps = task.max_steps;
         self.start = Some(task.start_pose);
+        self.panorama.clear();
         self.targets.clear();
         self.objects.clear();
         self.grid = None;
