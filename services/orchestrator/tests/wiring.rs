@@ -801,3 +801,78 @@ async fn succeeded_run(
     }
     panic!("run {run_id} did not end within 120 s");
 }
+
+/// The embedded reasoner, except that StatusMLLM rejects every arrival.
+struct RejectingStatus(Arc<dyn Reasoner>);
+
+#[async_trait::async_trait]
+impl tpmddn_core::decision::BreakLlm for RejectingStatus {
+    async fn decompose(
+        &self,
+        request: tpmddn_core::decision::BreakRequest,
+    ) -> Result<tpmddn_core::decision::Decomposition, tpmddn_core::CoreError> {
+        self.0.decompose(request).await
+    }
+}
+
+#[async_trait::async_trait]
+impl tpmddn_core::decision::LocateLlm for RejectingStatus {
+    async fn locate(
+        &self,
+        request: tpmddn_core::decision::LocateRequest,
+    ) -> Result<tpmddn_core::decision::LocateAnswer, tpmddn_core::CoreError> {
+        self.0.locate(request).await
+    }
+}
+
+#[async_trait::async_trait]
+impl tpmddn_core::decision::StatusMllm for RejectingStatus {
+    async fn update_status(
+        &self,
+        request: tpmddn_core::decision::StatusRequest,
+    ) -> Result<tpmddn_core::decision::StatusAnswer, tpmddn_core::CoreError> {
+        let status = request
+            .context
+            .as_ref()
+            .map(|c| c.status.clone())
+            .unwrap_or_default();
+        Ok(tpmddn_core::decision::StatusAnswer {
+            completed_subtask: None,
+            reason: "rejected (test)".into(),
+            status,
+            usage: Default::default(),
+        })
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn awm_stops_at_every_arrival_whatever_status_mllm_says() {
+    let Some(model_dir) = model_dir() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut services = memory_db_services(&dir, model_dir).await;
+    services.reasoner = Arc::new(RejectingStatus(services.reasoner.clone()));
+    let engine = Arc::new(SimulatorEngine::default());
+    let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "t/");
+    let awm = spec(Method::Awm);
+    let ids = executor.resolve(&awm).await.expect("resolves");
+    let (mut judged, mut credited) = (0, 0);
+    for id in &ids {
+        let run = executor.run_one(&awm, id, 0, None).await.expect("runs").run;
+        // Every judgement is made where the agent stops: the next action is Done.
+        for j in &run.status_events {
+            assert_eq!(j.completed_subtask, None);
+            let next = run.steps.iter().find(|s| s.step == j.step + 1);
+            assert_eq!(
+                next.map(|s| s.action),
+                Some(tpmddn_core::Action::Done),
+                "{id}: judgement at step {} is not followed by Done",
+                j.step
+            );
+        }
+        judged += run.status_events.len();
+        credited += run.record.subtasks.iter().filter(|s| s.found).count();
+    }
+    // With every arrival rejected the agent keeps looking, and its Dones are still scored.
+    assert!(judged >= ids.len(), "{judged} judgements");
+    assert!(credited >= 2, "{credited} subtasks credited");
+}
