@@ -193,26 +193,13 @@ impl Evaluator {
             .iter()
             .map(|s| s.demand_id.clone())
             .collect();
-        let mut record = EpisodeRecord {
-            episode_id: episode.episode_id.clone(),
+        let mut record = EpisodeRecord::unscored(
+            &episode.episode_id,
+            Some(episode),
+            agent.name(),
             repeat,
-            agent: agent.name().to_string(),
-            house_id: episode.house.house_id.clone(),
-            instruction: episode.instruction.clone(),
-            stop_reason: StopReason::MaxSteps,
-            success: false,
-            steps: 0,
             max_steps,
-            panoramas: 0,
-            path_length_m: 0.0,
-            subtasks: Vec::new(),
-            isr: 0.0,
-            ispl: 0.0,
-            wall_time_s: 0.0,
-            start_pose: episode.start_pose,
-            actions: Vec::new(),
-            error: None,
-        };
+        );
         let task = AgentTask {
             episode,
             instruction: &episode.instruction,

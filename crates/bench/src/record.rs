@@ -92,6 +92,40 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// The record of an episode before anything is scored: stop reason `MaxSteps` (what an
+    /// episode ends with unless something else happens first), no steps, no error. `episode`
+    /// (when known) gives the house, instruction and start pose.
+    pub fn unscored(
+        episode_id: &str,
+        episode: Option<&Episode>,
+        agent: &str,
+        repeat: u32,
+        max_steps: u32,
+    ) -> Self {
+        EpisodeRecord {
+            episode_id: episode_id.to_string(),
+            repeat,
+            agent: agent.to_string(),
+            house_id: episode
+                .map(|e| e.house.house_id.clone())
+                .unwrap_or_default(),
+            instruction: episode.map(|e| e.instruction.clone()).unwrap_or_default(),
+            stop_reason: StopReason::MaxSteps,
+            success: false,
+            steps: 0,
+            max_steps,
+            panoramas: 0,
+            path_length_m: 0.0,
+            subtasks: Vec::new(),
+            isr: 0.0,
+            ispl: 0.0,
+            wall_time_s: 0.0,
+            start_pose: episode.map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
+            actions: Vec::new(),
+            error: None,
+        }
+    }
+
     /// The record of an episode that could not be run at all: stop reason `Error`, the cause
     /// in `error`, nothing scored. `episode` (when known) gives the house, instruction and
     /// start pose.
@@ -104,26 +138,9 @@ impl EpisodeRecord {
         error: String,
     ) -> Self {
         EpisodeRecord {
-            episode_id: episode_id.to_string(),
-            repeat,
-            agent: agent.to_string(),
-            house_id: episode
-                .map(|e| e.house.house_id.clone())
-                .unwrap_or_default(),
-            instruction: episode.map(|e| e.instruction.clone()).unwrap_or_default(),
             stop_reason: StopReason::Error,
-            success: false,
-            steps: 0,
-            max_steps,
-            panoramas: 0,
-            path_length_m: 0.0,
-            subtasks: Vec::new(),
-            isr: 0.0,
-            ispl: 0.0,
-            wall_time_s: 0.0,
-            start_pose: episode.map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
-            actions: Vec::new(),
             error: Some(error),
+            ..Self::unscored(episode_id, episode, agent, repeat, max_steps)
         }
     }
 

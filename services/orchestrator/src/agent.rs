@@ -136,11 +136,6 @@ impl Default for AgentSettings {
     }
 }
 
-/// The highest the agent's camera tilts up (negative horizon), degrees: AI2-THOR's range.
-const MIN_HORIZON_DEG: f64 = -30.0;
-/// The lowest the agent's camera tilts down, degrees: AI2-THOR's range.
-const MAX_HORIZON_DEG: f64 = 60.0;
-
 /// The target being pursued.
 #[derive(Debug, Clone, PartialEq)]
 struct Target {
@@ -194,8 +189,10 @@ impl Target {
             .max(0.1);
         // Horizon is positive looking down.
         let want = -(height - camera_height_m).atan2(planar).to_degrees();
+        // The robot's tilt range (AI2-THOR's, -30° to 60°).
+        let body = tpmddn_core::scene::AgentConfig::default();
         let want = ((want / tilt_step_deg).round() * tilt_step_deg)
-            .clamp(MIN_HORIZON_DEG, MAX_HORIZON_DEG);
+            .clamp(body.min_horizon_deg, body.max_horizon_deg);
         if (want - pose.horizon_deg).abs() < 0.5 * tilt_step_deg {
             None
         } else if want < pose.horizon_deg {
@@ -687,30 +684,12 @@ impl TempoAgent {
                     .await?;
                 continue;
             };
-            let request = PlanRequest {
-                episode_id: self.episode_key.clone(),
-                start: pose,
-                target: target.plan_target(),
-                settings: self.settings.planner,
-                grid: Some(grid),
-                include_affordance: false,
-            };
+            let request = self.plan_request(pose, target.plan_target(), grid);
             let outcome = self.services.planner.plan(request).await.map_err(err)?;
             self.target = Some(target.clone());
             match outcome {
                 PlanOutcome::Plan(plan) if !plan.actions.is_empty() => {
-                    let until_replan = match self.settings.variant {
-                        Variant::InstructNavLike => 1,
-                        _ => plan
-                            .waypoint_action_ends
-                            .first()
-                            .map_or(plan.actions.len(), |&e| (e as usize).max(1)),
-                    };
-                    self.mode = Mode::Slow {
-                        actions: plan.actions,
-                        cursor: 0,
-                        until_replan,
-                    };
+                    self.follow(plan);
                     break;
                 }
                 PlanOutcome::Plan(_) => {
@@ -733,14 +712,7 @@ impl TempoAgent {
                     {
                         // No floor known near the object yet: head for the known floor
                         // nearest it, and look again from there.
-                        self.mode = Mode::Slow {
-                            until_replan: plan
-                                .waypoint_action_ends
-                                .first()
-                                .map_or(plan.actions.len(), |&e| (e as usize).max(1)),
-                            actions: plan.actions,
-                            cursor: 0,
-                        };
+                        self.follow(plan);
                         break;
                     }
                     let why = format!("no path: {:?}: {}", n.reason, n.detail);
@@ -788,18 +760,15 @@ impl TempoAgent {
         if (via[0] - pose.x).hypot(via[1] - pose.z) < 1.0 {
             return Ok(None);
         }
-        let request = PlanRequest {
-            episode_id: self.episode_key.clone(),
-            start: pose,
-            target: PlanTarget {
+        let request = self.plan_request(
+            pose,
+            PlanTarget {
                 position: via,
                 object_bbox: None,
                 object_class: object.object_class,
             },
-            settings: self.settings.planner,
-            grid: Some(grid),
-            include_affordance: false,
-        };
+            grid,
+        );
         match self.services.planner.plan(request).await.map_err(err)? {
             PlanOutcome::Plan(plan) if !plan.actions.is_empty() => {
                 if let Some(t) = self.target.as_mut() {
@@ -809,6 +778,35 @@ impl TempoAgent {
             }
             _ => Ok(None),
         }
+    }
+
+    /// The planner request from `pose` to `target` on `grid`, with the agent's settings.
+    fn plan_request(&self, pose: AgentPose, target: PlanTarget, grid: PlanningGrid) -> PlanRequest {
+        PlanRequest {
+            episode_id: self.episode_key.clone(),
+            start: pose,
+            target,
+            settings: self.settings.planner,
+            grid: Some(grid),
+            include_affordance: false,
+        }
+    }
+
+    /// Follows `plan` up to its first waypoint (the next slow round comes there); the
+    /// InstructNav-like baseline replans after every action.
+    fn follow(&mut self, plan: Plan) {
+        let until_replan = match self.settings.variant {
+            Variant::InstructNavLike => 1,
+            _ => plan
+                .waypoint_action_ends
+                .first()
+                .map_or(plan.actions.len(), |&e| (e as usize).max(1)),
+        };
+        self.mode = Mode::Slow {
+            actions: plan.actions,
+            cursor: 0,
+            until_replan,
+        };
     }
 
     /// Declares the pursued subtask done without StatusMLLM.
@@ -1345,41 +1343,24 @@ pub fn fill_unknown_near(grid: &mut PlanningGrid, stood: &[[f64; 2]], radius_m: 
 /// as (col, row); empty when `pose` is not on a navigable cell.
 pub fn reachable_cells(grid: &PlanningGrid, pose: AgentPose) -> Vec<(usize, usize)> {
     let g = grid.geometry;
-    let Some(start) = g.cell_of(pose.x, pose.z) else {
+    let Some(start) = g
+        .cell_of(pose.x, pose.z)
+        .filter(|&(c, r)| grid.get(c, r) == GridCell::Navigable)
+    else {
         return Vec::new();
     };
-    if grid.get(start.0, start.1) != GridCell::Navigable {
-        return Vec::new();
-    }
-    let mut seen = vec![false; g.len()];
-    seen[g.index(start.0, start.1)] = true;
-    let mut out = vec![start];
-    let mut next = 0;
-    while let Some(&(c, r)) = out.get(next) {
-        next += 1;
-        for (dc, dr) in [
-            (-1i64, -1i64),
-            (0, -1),
-            (1, -1),
-            (-1, 0),
-            (1, 0),
-            (-1, 1),
-            (0, 1),
-            (1, 1),
-        ] {
-            let (cc, rr) = (c as i64 + dc, r as i64 + dr);
-            if cc < 0 || rr < 0 || cc >= g.cols as i64 || rr >= g.rows as i64 {
-                continue;
-            }
-            let (cc, rr) = (cc as usize, rr as usize);
-            let i = g.index(cc, rr);
-            if !seen[i] && grid.get(cc, rr) == GridCell::Navigable {
-                seen[i] = true;
-                out.push((cc, rr));
-            }
-        }
-    }
-    out
+    let neighbours = |&(c, r): &(usize, usize)| {
+        let (c, r) = (c as i64, r as i64);
+        (-1..=1)
+            .flat_map(move |dr| (-1..=1).map(move |dc| (c + dc, r + dr)))
+            .filter(|&(cc, rr)| cc >= 0 && rr >= 0 && (cc, rr) != (c, r))
+            .map(|(cc, rr)| (cc as usize, rr as usize))
+            .filter(|&(cc, rr)| {
+                cc < g.cols && rr < g.rows && grid.get(cc, rr) == GridCell::Navigable
+            })
+            .collect::<Vec<_>>()
+    };
+    pathfinding::directed::bfs::bfs_reach(start, neighbours).collect()
 }
 
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`

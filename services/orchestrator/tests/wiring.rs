@@ -11,11 +11,14 @@ use std::sync::Arc;
 use tokio::net::TcpListener;
 use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
-use tpmddn_core::ErrorKind;
-use tpmddn_core::decision::Reasoner;
+use tpmddn_core::decision::{
+    BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, Reasoner,
+    StatusAnswer, StatusMllm, StatusRequest,
+};
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::runs::RunStore;
+use tpmddn_core::{Action, CoreError, ErrorKind};
 use tpmddn_decision::ModelFiles;
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::Method;
@@ -806,37 +809,28 @@ async fn succeeded_run(
 struct RejectingStatus(Arc<dyn Reasoner>);
 
 #[async_trait::async_trait]
-impl tpmddn_core::decision::BreakLlm for RejectingStatus {
-    async fn decompose(
-        &self,
-        request: tpmddn_core::decision::BreakRequest,
-    ) -> Result<tpmddn_core::decision::Decomposition, tpmddn_core::CoreError> {
+impl BreakLlm for RejectingStatus {
+    async fn decompose(&self, request: BreakRequest) -> Result<Decomposition, CoreError> {
         self.0.decompose(request).await
     }
 }
 
 #[async_trait::async_trait]
-impl tpmddn_core::decision::LocateLlm for RejectingStatus {
-    async fn locate(
-        &self,
-        request: tpmddn_core::decision::LocateRequest,
-    ) -> Result<tpmddn_core::decision::LocateAnswer, tpmddn_core::CoreError> {
+impl LocateLlm for RejectingStatus {
+    async fn locate(&self, request: LocateRequest) -> Result<LocateAnswer, CoreError> {
         self.0.locate(request).await
     }
 }
 
 #[async_trait::async_trait]
-impl tpmddn_core::decision::StatusMllm for RejectingStatus {
-    async fn update_status(
-        &self,
-        request: tpmddn_core::decision::StatusRequest,
-    ) -> Result<tpmddn_core::decision::StatusAnswer, tpmddn_core::CoreError> {
+impl StatusMllm for RejectingStatus {
+    async fn update_status(&self, request: StatusRequest) -> Result<StatusAnswer, CoreError> {
         let status = request
             .context
             .as_ref()
             .map(|c| c.status.clone())
             .unwrap_or_default();
-        Ok(tpmddn_core::decision::StatusAnswer {
+        Ok(StatusAnswer {
             completed_subtask: None,
             reason: "rejected (test)".into(),
             status,
@@ -864,7 +858,7 @@ async fn awm_stops_at_every_arrival_whatever_status_mllm_says() {
             let next = run.steps.iter().find(|s| s.step == j.step + 1);
             assert_eq!(
                 next.map(|s| s.action),
-                Some(tpmddn_core::Action::Done),
+                Some(Action::Done),
                 "{id}: judgement at step {} is not followed by Done",
                 j.step
             );
