@@ -74,6 +74,22 @@ async fn serve(router: tonic::transport::server::Router) -> String {
     format!("http://{addr}")
 }
 
+/// A simulator served as a real gRPC server on port 0, and a client to it.
+async fn served_simulator() -> Arc<dyn Simulator> {
+    let addr = serve(
+        simulator_router(Arc::new(SimulatorEngine::default()))
+            .await
+            .expect("simulator router")
+            .0,
+    )
+    .await;
+    Arc::new(
+        SimulatorClient::connect(&addr)
+            .await
+            .expect("simulator client"),
+    )
+}
+
 /// The local services over a fresh SQLite bank `memory.db` in `dir`.
 async fn memory_db_services(dir: &tempfile::TempDir, model_dir: PathBuf) -> Services {
     local_services(&LocalConfig {
@@ -218,13 +234,6 @@ async fn grpc_wiring_gives_the_in_process_results() {
 
     // Over gRPC: the simulator, mapping, decision and planner servers, one shared bank file.
     let url = sqlite_url(&dir, "shared.db");
-    let sim_addr = serve(
-        simulator_router(Arc::new(SimulatorEngine::default()))
-            .await
-            .expect("simulator router")
-            .0,
-    )
-    .await;
     // The mapping and decision servers each open their own connection to the shared bank.
     let mapping_bank: Arc<dyn MemoryBank> =
         Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
@@ -268,11 +277,7 @@ async fn grpc_wiring_gives_the_in_process_results() {
         ),
         bank: Arc::new(SqlMemoryBank::connect(&url).await.expect("bank")),
     };
-    let simulator: Arc<dyn Simulator> = Arc::new(
-        SimulatorClient::connect(&sim_addr)
-            .await
-            .expect("simulator client"),
-    );
+    let simulator = served_simulator().await;
     let over_grpc = Arc::new(Executor::new(dataset, simulator, houses, remote, "b/"));
 
     let mut in_process_awm = Vec::new();
@@ -515,18 +520,7 @@ async fn custom_episodes_run_in_house_json_and_ithor_rooms() {
         services.clone(),
         "j/",
     );
-    let sim_addr = serve(
-        simulator_router(Arc::new(SimulatorEngine::default()))
-            .await
-            .expect("simulator router")
-            .0,
-    )
-    .await;
-    let simulator: Arc<dyn Simulator> = Arc::new(
-        SimulatorClient::connect(&sim_addr)
-            .await
-            .expect("simulator client"),
-    );
+    let simulator = served_simulator().await;
     let over_grpc = Arc::new(Executor::new(
         dataset.clone(),
         simulator,
