@@ -88,6 +88,19 @@ impl ObjectMemoryEntry {
     pub fn bbox_area_m2(&self) -> f64 {
         box_area(&self.bbox_xz)
     }
+
+    /// Planar distance in metres from (`x`, `z`) to the floor-plane box (0 inside it).
+    pub fn distance_xz(&self, x: f64, z: f64) -> f64 {
+        box_distance_xz(&self.bbox_xz, x, z)
+    }
+}
+
+/// Planar distance in metres from (`x`, `z`) to a floor-plane box (min x, min z, max x, max z),
+/// world frame; 0 inside it.
+pub fn box_distance_xz(b: &[f64; 4], x: f64, z: f64) -> f64 {
+    let dx = (b[0] - x).max(0.0).max(x - b[2]);
+    let dz = (b[1] - z).max(0.0).max(z - b[3]);
+    dx.hypot(dz)
 }
 
 /// Area of a floor-plane box (min x, min z, max x, max z), square metres; 0 when degenerate.

@@ -233,11 +233,7 @@ impl PlanTarget {
     /// 0 inside it; else the point).
     pub fn distance_xz(&self, x: f64, z: f64) -> f64 {
         match self.object_bbox {
-            Some([x0, z0, x1, z1]) => {
-                let dx = (x0 - x).max(0.0).max(x - x1);
-                let dz = (z0 - z).max(0.0).max(z - z1);
-                (dx * dx + dz * dz).sqrt()
-            }
+            Some(b) => crate::memory::box_distance_xz(&b, x, z),
             None => ((self.position[0] - x).powi(2) + (self.position[1] - z).powi(2)).sqrt(),
         }
     }

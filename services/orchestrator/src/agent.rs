@@ -111,6 +111,9 @@ pub struct AgentSettings {
     pub episode_prefix: String,
     /// Seed of the fast policy's exploration.
     pub seed: u64,
+    /// Whether AWMSystem stops (Done, StatusMLLM judging the view) when its path passes within
+    /// ε_dis of a remembered object of a pending subtask's candidate types (once per object).
+    pub stop_in_passing: bool,
     /// Unseen cells within this distance of a place the agent stood are planned through,
     /// metres: a level camera 1.5 m up with a 90° field of view sees the floor only from
     /// 1.5 m away (1.5).
@@ -131,6 +134,7 @@ impl Default for AgentSettings {
             policy: String::new(),
             episode_prefix: String::new(),
             seed: 0,
+            stop_in_passing: true,
             blind_radius_m: 1.5,
         }
     }
@@ -276,6 +280,8 @@ pub struct TempoAgent {
     start: Option<AgentPose>,
     /// The latest panorama's views (taken where the agent stands during a slow round).
     panorama: Vec<Frame>,
+    /// Object-memory ids of the objects the agent has already stopped at.
+    stopped_at: Vec<u64>,
 }
 
 fn err(e: CoreError) -> BenchError {
@@ -311,6 +317,7 @@ impl TempoAgent {
             ddn_types: Vec::new(),
             start: None,
             panorama: Vec::new(),
+            stopped_at: Vec::new(),
         }
     }
 
@@ -926,10 +933,25 @@ impl TempoAgent {
         // subtask (a reached target that does not stays in memory, so it is not chosen again
         // for that subtask).
         if let Some(t) = self.target.take() {
+            if let Some(id) = t.object_id {
+                self.stopped_at.push(id);
+            }
             self.record_target(&t, TargetFeedback::Success, step)
                 .await?;
         }
         self.mode = Mode::Idle;
+        self.judge_and_stop(frame, pose, step).await
+    }
+
+    /// Done at `pose`, StatusMLLM judging from `frame` which pending subtask, if any, that
+    /// completed (the agent stops there whatever its verdict, as the paper's fast tempo does;
+    /// the verdict only decides what is still pending).
+    async fn judge_and_stop(
+        &mut self,
+        frame: Frame,
+        pose: AgentPose,
+        step: u32,
+    ) -> Result<Decision, BenchError> {
         let request = StatusRequest {
             episode_id: self.episode_key.clone(),
             reasoner: self.settings.reasoner.clone(),
@@ -960,10 +982,46 @@ impl TempoAgent {
         {
             self.set_done(k, step).await?;
         }
-        // The specialist said Done (or the map puts the target in reach): the agent stops
-        // there, as the paper's fast tempo does, and StatusMLLM's verdict only decides what
-        // is still pending.
         Ok(self.choose(Action::Done, Tempo::Fast))
+    }
+
+    /// On a slow-tempo path: when the agent at `pose` is within ε_dis (less a 0.15 m margin)
+    /// of a remembered object of a pending subtask's candidate types that it has not stopped at
+    /// yet, it stops there (Done, StatusMLLM judging the current view); `None` otherwise. A
+    /// judgement that completes the pursued target's subtask ends that target; otherwise the
+    /// plan goes on (a Done does not move the agent).
+    async fn stop_in_passing(
+        &mut self,
+        sensors: &Sensors<'_>,
+    ) -> Result<Option<Decision>, BenchError> {
+        if self.settings.variant != Variant::Awm || !self.settings.stop_in_passing {
+            return Ok(None);
+        }
+        let pose = sensors.pose;
+        let reach = self.settings.fast_radius_m - 0.15;
+        // The types StatusMLLM can accept: each pending subtask's first candidate.
+        let wanted: Vec<&str> = self
+            .pending()
+            .iter()
+            .filter_map(|&i| self.subtasks.get(i as usize))
+            .filter_map(|s| s.candidate_types.first().map(String::as_str))
+            .collect();
+        let Some(object_id) =
+            object_in_reach(&self.objects, &wanted, &self.stopped_at, pose, reach)
+        else {
+            return Ok(None);
+        };
+        self.stopped_at.push(object_id);
+        let frame = sensors.observe().await?;
+        let pursued = self.target.as_ref().map(|t| t.subtask_index);
+        let decision = self.judge_and_stop(frame, pose, sensors.steps).await?;
+        if let Some(k) = pursued
+            && self.status.get(k as usize) == Some(&true)
+        {
+            self.target = None;
+            self.mode = Mode::Idle;
+        }
+        Ok(Some(decision))
     }
 
     /// The view of the latest panorama (taken at `pose`) that shows `target`'s class within
@@ -1159,6 +1217,7 @@ impl Agent for TempoAgent {
         self.max_steps = task.max_steps;
         self.start = Some(task.start_pose);
         self.panorama.clear();
+        self.stopped_at.clear();
         self.targets.clear();
         self.objects.clear();
         self.grid = None;
@@ -1251,6 +1310,9 @@ impl Agent for TempoAgent {
                     until_replan,
                 } => {
                     if cursor < actions.len() && until_replan > 0 {
+                        if let Some(stop) = self.stop_in_passing(sensors).await? {
+                            return Ok(Some(stop));
+                        }
                         let action = actions[cursor];
                         self.mode = Mode::Slow {
                             actions,
@@ -1407,6 +1469,30 @@ pub fn explore_goal(
     best.map(|(_, p)| p)
 }
 
+/// The id of the remembered object nearest `pose` whose class is one of `wanted` (ASCII
+/// case-insensitive), whose floor box is within `reach_m` metres of `pose`, and which is not in
+/// `stopped_at`; `None` when there is none.
+fn object_in_reach(
+    objects: &[ObjectMemoryEntry],
+    wanted: &[&str],
+    stopped_at: &[u64],
+    pose: AgentPose,
+    reach_m: f64,
+) -> Option<u64> {
+    objects
+        .iter()
+        .filter(|o| {
+            !stopped_at.contains(&o.object_id)
+                && wanted
+                    .iter()
+                    .any(|t| t.eq_ignore_ascii_case(&o.object_class))
+        })
+        .map(|o| (o.distance_xz(pose.x, pose.z), o.object_id))
+        .filter(|(d, _)| *d <= reach_m)
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, id)| id)
+}
+
 /// The object types of `frame`'s segmentation with a visible point within `max_m` metres
 /// (planar) of the agent.
 pub fn visible_types_within(frame: &Frame, max_m: f64) -> Vec<String> {
@@ -1451,6 +1537,52 @@ mod tests {
             faced: true,
             via: None,
         }
+    }
+
+    fn remembered(object_id: u64, class: &str, bbox_xz: [f64; 4]) -> ObjectMemoryEntry {
+        ObjectMemoryEntry {
+            object_id,
+            object_class: class.into(),
+            center_xz: [
+                (bbox_xz[0] + bbox_xz[2]) / 2.0,
+                (bbox_xz[1] + bbox_xz[3]) / 2.0,
+            ],
+            bbox_xz,
+            center_y: 0.5,
+            score: 1.0,
+            observations: 1,
+            first_seen_step: 0,
+            last_seen_step: 0,
+        }
+    }
+
+    #[test]
+    fn a_stop_in_passing_picks_the_nearest_wanted_object_not_stopped_at_yet() {
+        let pose = AgentPose::new(0.0, 0.0, 0.0);
+        let objects = [
+            // A sofa whose near end is 1.2 m away (its centre is 2.2 m away).
+            remembered(1, "Sofa", [1.2, -1.0, 3.2, 1.0]),
+            // An armchair 0.8 m away, and another 1.6 m away (out of reach).
+            remembered(2, "ArmChair", [0.0, 0.8, 0.5, 1.3]),
+            remembered(3, "ArmChair", [-2.1, -0.3, -1.6, 0.3]),
+            // A television 0.5 m away, not wanted.
+            remembered(4, "Television", [-0.5, -0.9, 0.5, -0.5]),
+        ];
+        let wanted = ["sofa", "ArmChair"];
+        assert_eq!(object_in_reach(&objects, &wanted, &[], pose, 1.35), Some(2));
+        assert_eq!(
+            object_in_reach(&objects, &wanted, &[2], pose, 1.35),
+            Some(1)
+        );
+        assert_eq!(
+            object_in_reach(&objects, &wanted, &[1, 2], pose, 1.35),
+            None
+        );
+        assert_eq!(object_in_reach(&objects, &wanted, &[2], pose, 1.0), None);
+        assert_eq!(
+            object_in_reach(&objects, &["Television"], &[], pose, 0.4),
+            None
+        );
     }
 
     #[test]
