@@ -84,6 +84,26 @@ pub struct ObjectMemoryEntry {
 }
 
 impl ObjectMemoryEntry {
+    /// An object of `object_class` detected once, at step 0 with confidence 1, whose floor
+    /// box is `bbox_xz` (min x, min z, max x, max z; world frame, metres), centred in it at
+    /// height `center_y` metres.
+    pub fn seen_once(object_id: u64, object_class: &str, bbox_xz: [f64; 4], center_y: f64) -> Self {
+        ObjectMemoryEntry {
+            object_id,
+            object_class: object_class.to_string(),
+            center_xz: [
+                (bbox_xz[0] + bbox_xz[2]) / 2.0,
+                (bbox_xz[1] + bbox_xz[3]) / 2.0,
+            ],
+            bbox_xz,
+            center_y,
+            score: 1.0,
+            observations: 1,
+            first_seen_step: 0,
+            last_seen_step: 0,
+        }
+    }
+
     /// Area of the floor-plane box, square metres (0 for a degenerate box).
     pub fn bbox_area_m2(&self) -> f64 {
         box_area(&self.bbox_xz)

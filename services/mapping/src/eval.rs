@@ -365,17 +365,7 @@ mod tests {
     }
 
     fn entry(id: u64, t: &str, x: f64, z: f64) -> ObjectMemoryEntry {
-        ObjectMemoryEntry {
-            object_id: id,
-            object_class: t.into(),
-            center_xz: [x, z],
-            bbox_xz: [x - 0.4, z - 0.3, x + 0.4, z + 0.3],
-            center_y: 0.5,
-            score: 1.0,
-            observations: 1,
-            first_seen_step: 0,
-            last_seen_step: 0,
-        }
+        ObjectMemoryEntry::seen_once(id, t, [x - 0.4, z - 0.3, x + 0.4, z + 0.3], 0.5)
     }
 
     #[test]

@@ -324,17 +324,7 @@ mod tests {
     }
 
     fn mem(id: u64, class: &str, b: [f64; 4]) -> ObjectMemoryEntry {
-        ObjectMemoryEntry {
-            object_id: id,
-            object_class: class.into(),
-            center_xz: [(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0],
-            bbox_xz: b,
-            center_y: 0.5,
-            score: 1.0,
-            observations: 1,
-            first_seen_step: 0,
-            last_seen_step: 0,
-        }
+        ObjectMemoryEntry::seen_once(id, class, b, 0.5)
     }
 
     #[test]

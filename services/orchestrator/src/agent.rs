@@ -1539,34 +1539,17 @@ mod tests {
         }
     }
 
-    fn remembered(object_id: u64, class: &str, bbox_xz: [f64; 4]) -> ObjectMemoryEntry {
-        ObjectMemoryEntry {
-            object_id,
-            object_class: class.into(),
-            center_xz: [
-                (bbox_xz[0] + bbox_xz[2]) / 2.0,
-                (bbox_xz[1] + bbox_xz[3]) / 2.0,
-            ],
-            bbox_xz,
-            center_y: 0.5,
-            score: 1.0,
-            observations: 1,
-            first_seen_step: 0,
-            last_seen_step: 0,
-        }
-    }
-
     #[test]
     fn a_stop_in_passing_picks_the_nearest_wanted_object_not_stopped_at_yet() {
         let pose = AgentPose::new(0.0, 0.0, 0.0);
         let objects = [
             // A sofa whose near end is 1.2 m away (its centre is 2.2 m away).
-            remembered(1, "Sofa", [1.2, -1.0, 3.2, 1.0]),
+            ObjectMemoryEntry::seen_once(1, "Sofa", [1.2, -1.0, 3.2, 1.0], 0.5),
             // An armchair 0.8 m away, and another 1.6 m away (out of reach).
-            remembered(2, "ArmChair", [0.0, 0.8, 0.5, 1.3]),
-            remembered(3, "ArmChair", [-2.1, -0.3, -1.6, 0.3]),
+            ObjectMemoryEntry::seen_once(2, "ArmChair", [0.0, 0.8, 0.5, 1.3], 0.5),
+            ObjectMemoryEntry::seen_once(3, "ArmChair", [-2.1, -0.3, -1.6, 0.3], 0.5),
             // A television 0.5 m away, not wanted.
-            remembered(4, "Television", [-0.5, -0.9, 0.5, -0.5]),
+            ObjectMemoryEntry::seen_once(4, "Television", [-0.5, -0.9, 0.5, -0.5], 0.5),
         ];
         let wanted = ["sofa", "ArmChair"];
         assert_eq!(object_in_reach(&objects, &wanted, &[], pose, 1.35), Some(2));
