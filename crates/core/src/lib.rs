@@ -12,6 +12,7 @@ pub mod action;
 pub mod decision;
 pub mod error;
 pub mod frame;
+pub mod leaderboard;
 pub mod memory;
 pub mod perception;
 pub mod planning;

@@ -3,7 +3,8 @@
 //!
 //! [`SqlMemoryBank`] implements every memory-bank port of [`tpmddn_core::memory`] and the run
 //! store of the episodes API ([`tpmddn_core::runs::RunStore`], tables `runs` and
-//! `run_episodes`). Both
+//! `run_episodes`) and the leaderboard's submission store
+//! ([`tpmddn_core::leaderboard::SubmissionStore`], table `submissions`). Both
 //! backends run through sqlx's runtime-generic `Any` driver with the same SQL text (`$n`
 //! placeholders, `ON CONFLICT`, `RETURNING` are common to both); only the schema differs per
 //! dialect ([`migrations`]). Migrations are embedded and applied on open.
@@ -15,6 +16,7 @@
 
 #![warn(missing_docs)]
 
+mod leaderboard;
 pub mod migrations;
 mod runs;
 

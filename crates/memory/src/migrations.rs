@@ -35,6 +35,11 @@ pub const SQLITE: &[Embedded] = &[
         "runs",
         include_str!("../../../migrations/sqlite/0002_runs.sql"),
     ),
+    (
+        3,
+        "leaderboard",
+        include_str!("../../../migrations/sqlite/0003_leaderboard.sql"),
+    ),
 ];
 
 /// Postgres migrations, by version.
@@ -48,6 +53,11 @@ pub const POSTGRES: &[Embedded] = &[
         2,
         "runs",
         include_str!("../../../migrations/postgres/0002_runs.sql"),
+    ),
+    (
+        3,
+        "leaderboard",
+        include_str!("../../../migrations/postgres/0003_leaderboard.sql"),
     ),
 ];
 

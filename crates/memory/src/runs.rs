@@ -87,7 +87,7 @@ fn no_run(run_id: &str) -> CoreError {
 }
 
 /// `$first, $first+1, ...` for `n` placeholders.
-fn placeholders(first: usize, n: usize) -> String {
+pub(crate) fn placeholders(first: usize, n: usize) -> String {
     (first..first + n)
         .map(|i| format!("${i}"))
         .collect::<Vec<_>>()
