@@ -267,7 +267,8 @@ pub fn request_to_wire(r: &SubmitRun) -> pb::SubmitRunRequest {
     }
 }
 
-fn timestamp(ms: i64) -> prost_types::Timestamp {
+/// `ms` since the Unix epoch as a protobuf timestamp.
+pub fn timestamp(ms: i64) -> prost_types::Timestamp {
     prost_types::Timestamp {
         seconds: ms.div_euclid(1000),
         nanos: (ms.rem_euclid(1000) * 1_000_000) as i32,
@@ -284,7 +285,8 @@ fn state_to_wire(s: RunState) -> pb::RunState {
     }
 }
 
-fn metrics_to_wire(m: &MetricsView) -> pb::Metrics {
+/// The wire form of aggregate measures.
+pub fn metrics_to_wire(m: &MetricsView) -> pb::Metrics {
     pb::Metrics {
         episodes: m.metrics.episodes,
         sr: m.metrics.sr,

@@ -91,8 +91,14 @@ fn encode<T: serde::Serialize>(what: &str, value: &T) -> Result<String, CoreErro
     serde_json::to_string(value).map_err(|e| CoreError::internal(format!("encoding {what}: {e}")))
 }
 
-/// A fresh run id: `run-` and 16 hex digits (time and a per-process counter, hashed).
+/// A fresh run id: `run-` and 16 hex digits (see [`fresh_id`]).
 fn new_run_id() -> String {
+    fresh_id("run")
+}
+
+/// A fresh id: `prefix`, `-` and 16 hex digits (the time, a per-process counter and the
+/// process id, hashed).
+pub fn fresh_id(prefix: &str) -> String {
     use std::hash::{BuildHasher, Hasher};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let mut h = std::collections::hash_map::RandomState::new().build_hasher();
@@ -104,7 +110,7 @@ fn new_run_id() -> String {
     );
     h.write_u64(COUNTER.fetch_add(1, Ordering::Relaxed));
     h.write_u32(std::process::id());
-    format!("run-{:016x}", h.finish())
+    format!("{prefix}-{:016x}", h.finish())
 }
 
 /// The record of an episode that could not be run at all.
