@@ -34,7 +34,7 @@ ENV TPMDDN_MODEL_DIR=/opt/tpmddn/models/all-minilm-l6-v2 \
 USER tpmddn
 WORKDIR /var/lib/tpmddn
 # simulator 50051, mapping 50052, planner 50053, decision 50054, orchestrator 50055 (+ 8080
-# REST), metrics 9090.
-EXPOSE 50051 50052 50053 50054 50055 8080 9090
+# REST), leaderboard 50056 (+ 8081 REST and web page), metrics 9090.
+EXPOSE 50051 50052 50053 50054 50055 50056 8080 8081 9090
 ENTRYPOINT ["tpmddn"]
 CMD ["--help"]

@@ -1,6 +1,7 @@
 # AWMSystem as one container per service against one Postgres memory bank.
 #
-#   docker compose up --build          # the episodes API on http://127.0.0.1:8080 (gRPC :50055)
+#   docker compose up --build          # the episodes API on http://127.0.0.1:8080 (gRPC :50055),
+#                                      # the leaderboard on http://127.0.0.1:8081 (gRPC :50056)
 #
 # Every service runs the same image (Dockerfile: `tpmddn` + the embedded reasoner's model) as
 # `tpmddn serve <service>`; settings are TPMDDN_* environment variables (`tpmddn serve <service>
@@ -142,6 +143,38 @@ services:
         condition: service_healthy
     healthcheck:
       test: ["CMD", "tpmddn", "health", "--addr", "127.0.0.1:50055"]
+      interval: 5s
+      timeout: 5s
+      retries: 12
+      start_period: 5s
+    restart: unless-stopped
+
+  leaderboard:
+    build: *tpmddn-build
+    image: tpmddn:${TPMDDN_TAG:-latest}
+    command:
+      - serve
+      - leaderboard
+      - --listen
+      - 0.0.0.0:50056
+      - --http-listen
+      - 0.0.0.0:8081
+      - --simulator
+      - http://simulator:50051
+    environment:
+      TPMDDN_LOG: info
+      TPMDDN_DATABASE_URL: postgres://tpmddn:${POSTGRES_PASSWORD:-tpmddn}@postgres:5432/tpmddn
+      TPMDDN_METRICS_LISTEN: 0.0.0.0:9090
+    ports:
+      - "8081:8081"
+      - "50056:50056"
+    depends_on:
+      postgres:
+        condition: service_healthy
+      simulator:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "tpmddn", "health", "--addr", "127.0.0.1:50056", "--service", "tpmddn.v1.Leaderboard"]
       interval: 5s
       timeout: 5s
       retries: 12

@@ -17,6 +17,7 @@ resources:
   - planner.yaml
   - decision.yaml
   - orchestrator.yaml
+  - leaderboard.yaml
 images:
   - name: tpmddn
     newTag: latest

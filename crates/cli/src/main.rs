@@ -7,6 +7,7 @@ mod data_cmd;
 mod dataset_cmd;
 mod eval_cmd;
 mod health_cmd;
+mod leaderboard_cmd;
 mod map_cmd;
 mod plan_cmd;
 mod reason_cmd;
@@ -56,6 +57,9 @@ enum Command {
     /// The decision modules (BreakLLM, LocateLLM, StatusMLLM): decompose, locate, score, serve.
     #[command(subcommand)]
     Reason(reason_cmd::ReasonCommand),
+    /// The leaderboard's client: make a submission from a bench run, submit it, show a split.
+    #[command(subcommand)]
+    Leaderboard(leaderboard_cmd::LeaderboardCommand),
     /// Model files: install the embedded reasoner's all-MiniLM-L6-v2.
     #[command(subcommand)]
     Models(reason_cmd::ModelsCommand),
@@ -98,6 +102,7 @@ fn main() -> std::process::ExitCode {
         Command::Map(c) => map_cmd::run(c),
         Command::Reason(c) => reason_cmd::run(c),
         Command::Models(c) => reason_cmd::run_models(c),
+        Command::Leaderboard(c) => leaderboard_cmd::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -112,6 +112,77 @@ pub enum ServeCommand {
     /// resumed after a restart, AWMSystem and the baselines driving the services given by URL
     /// (gRPC clients) or, for any not given, in process.
     Orchestrator(OrchestratorArgs),
+    /// The leaderboard: `tpmddn.v1.Leaderboard` over gRPC, REST, `/openapi.json` and the
+    /// ranked web page over HTTP. Submissions are kept in the database and scored by replaying
+    /// them in the simulator (in process, or the one given by URL); unfinished ones are scored
+    /// again after a restart.
+    Leaderboard(LeaderboardArgs),
+}
+
+/// `serve leaderboard` arguments.
+#[derive(Debug, Args)]
+pub struct LeaderboardArgs {
+    /// gRPC address to listen on (`host:port`; port 0 picks a free one, printed on stdout as
+    /// `leaderboard listening on ADDR`).
+    #[arg(
+        long,
+        alias = "grpc-addr",
+        env = "TPMDDN_LISTEN",
+        default_value = "127.0.0.1:50056"
+    )]
+    listen: String,
+    /// HTTP address (REST and the web page) to listen on, printed as `leaderboard http
+    /// listening on ADDR`.
+    #[arg(
+        long,
+        alias = "http-addr",
+        env = "TPMDDN_HTTP_LISTEN",
+        default_value = "127.0.0.1:8081"
+    )]
+    http_listen: String,
+    /// The simulator service that replays submissions (`http://host:port`); unset: a
+    /// simulator in process.
+    #[arg(long, env = "TPMDDN_SIMULATOR_URL")]
+    simulator: Option<String>,
+    #[command(flatten)]
+    bank: BankArgs,
+    /// The dataset folder (every `*.jsonl` split in it can be submitted to).
+    #[arg(long, env = "TPMDDN_DATASET_DIR", default_value = "data/tpmddn-v1")]
+    data: std::path::PathBuf,
+    #[command(flatten)]
+    metrics: MetricsArgs,
+}
+
+async fn serve_leaderboard(args: LeaderboardArgs) -> anyhow::Result<()> {
+    use tpmddn_leaderboard::grpc::{LEADERBOARD_SERVICE_NAME, leaderboard_service};
+    use tpmddn_leaderboard::{LeaderboardService, Replayer, rest};
+    let dataset = Arc::new(load_dataset(&args.data)?);
+    let store = open_bank(&args.bank.database_url).await?;
+    let houses = Arc::new(SimulatorEngine::default());
+    let simulator: Arc<dyn tpmddn_core::ports::Simulator> = match &args.simulator {
+        Some(url) => Arc::new(tpmddn_proto::simulator::SimulatorClient::connect(url).await?),
+        None => houses.clone(),
+    };
+    let replayer = Replayer::new(dataset, simulator, houses, Default::default())?;
+    let service = LeaderboardService::start(store, Arc::new(replayer)).await?;
+    let http = bind("leaderboard http", &args.http_listen).await?;
+    let app = rest::rest_router(service.clone());
+    tokio::spawn(async move {
+        if let Err(e) = rest::serve_rest(app, http, shutdown_signal()).await {
+            tracing::error!(error = %e, "the REST server failed");
+        }
+    });
+    let routes = Routes::new(leaderboard_service(service.clone()));
+    let result = serve(
+        "leaderboard",
+        &args.listen,
+        &args.metrics,
+        routes,
+        &[LEADERBOARD_SERVICE_NAME],
+    )
+    .await;
+    service.shutdown().await;
+    result
 }
 
 /// `serve orchestrator` arguments.
@@ -346,6 +417,7 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                 serve("mapping", &args.listen, &args.metrics, routes, &names).await
             }
             ServeCommand::Orchestrator(args) => serve_orchestrator(args).await,
+            ServeCommand::Leaderboard(args) => serve_leaderboard(args).await,
             ServeCommand::Decision(args) => {
                 use tpmddn_proto::decision::{
                     BREAK_LLM_SERVICE_NAME, LOCATE_LLM_SERVICE_NAME, STATUS_MLLM_SERVICE_NAME,

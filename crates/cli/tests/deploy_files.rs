@@ -24,13 +24,15 @@ use std::time::{Duration, Instant};
 use serde::Deserialize;
 use serde_norway::Value;
 
-/// The services of AWMSystem that the deployment files run (Postgres aside).
-const SERVICES: [&str; 5] = [
+/// The services of AWMSystem and the benchmark that the deployment files run (Postgres
+/// aside).
+const SERVICES: [&str; 6] = [
     "simulator",
     "mapping",
     "planner",
     "decision",
     "orchestrator",
+    "leaderboard",
 ];
 
 fn root() -> PathBuf {
