@@ -306,18 +306,17 @@ async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
     }
     if args.json {
         crate::print_json(&serde_json::to_value(&submission)?)?;
-    } else if args.wait {
-        match (&submission.state, &submission.metrics) {
-            (SubmissionState::Scored, Some(m)) => println!(
-                "scored: STL {} ISR {:.2} SR {:.2} ISPL {:.2} over {} episodes",
-                m.stl.map_or_else(|| "-".to_string(), |v| format!("{v:.2}")),
-                m.isr * 100.0,
-                m.sr * 100.0,
-                m.ispl * 100.0,
-                m.episodes
-            ),
-            _ => {}
-        }
+    } else if args.wait
+        && let (SubmissionState::Scored, Some(m)) = (&submission.state, &submission.metrics)
+    {
+        println!(
+            "scored: STL {} ISR {:.2} SR {:.2} ISPL {:.2} over {} episodes",
+            m.stl.map_or_else(|| "-".to_string(), |v| format!("{v:.2}")),
+            m.isr * 100.0,
+            m.sr * 100.0,
+            m.ispl * 100.0,
+            m.episodes
+        );
     }
     if submission.state == SubmissionState::Rejected {
         let why = submission
@@ -337,7 +336,7 @@ async fn show(args: ShowArgs) -> anyhow::Result<()> {
     let base = base(&args.server);
     let mut entries = Vec::new();
     let mut token = String::new();
-    let mut rank_by = String::new();
+    let mut rank_by;
     loop {
         let response = http
             // Split names, rankings and page tokens are plain words and digits: no escaping.
@@ -366,8 +365,8 @@ async fn show(args: ShowArgs) -> anyhow::Result<()> {
         entries.len()
     );
     println!(
-        "{:>4}  {:<20} {:<24} {:>4} {:>4} {:>4} {:>8} {:>8} {:>8} {:>8}  {}",
-        "rank", "participant", "method", "ZS", "LMI", "EH", "STL", "ISR", "SR", "ISPL", "submitted"
+        "{:>4}  {:<20} {:<24} {:>4} {:>4} {:>4} {:>8} {:>8} {:>8} {:>8}  submitted",
+        "rank", "participant", "method", "ZS", "LMI", "EH", "STL", "ISR", "SR", "ISPL"
     );
     let yes = |b: bool| if b { "yes" } else { "no" };
     for e in &entries {

@@ -416,7 +416,7 @@ mod tests {
         let b = scored("b", 2, 0.5, 0.9, 0.4); // same SR as a, better ISPL
         let c = scored("c", 1, 0.7, 0.1, 0.1);
         let d = scored("d", 0, 0.5, 0.6, 0.2); // a's twin, earlier
-        let mut rows = vec![a, b, c, d];
+        let mut rows = [a, b, c, d];
         rows.sort_by(|x, y| RankBy::Sr.compare(x, y));
         let ids: Vec<&str> = rows.iter().map(|r| r.submission_id.as_str()).collect();
         assert_eq!(ids, ["c", "b", "d", "a"]);

@@ -161,14 +161,14 @@ pub fn render_page(boards: &[LeaderboardView], rank_by: RankBy) -> String {
          td.flag { text-align: center; }\n\
          </style>\n</head>\n<body>\n<h1>TP-MDDN leaderboard</h1>\n",
     );
-    let _ = write!(
+    let _ = writeln!(
         html,
         "<p>Every submission is scored by replaying its actions in the simulator \
          (<a href=\"/openapi.json\">API</a>). Ranked by {} (descending; ties by ISPL, then the \
          earlier submission); rank by \
          <a href=\"/?rank_by=sr\">SR</a>, <a href=\"/?rank_by=isr\">ISR</a>, \
          <a href=\"/?rank_by=ispl\">ISPL</a>. SR, ISR and ISPL are percentages; STL is in \
-         steps (mean steps of the fully successful episodes).</p>\n",
+         steps (mean steps of the fully successful episodes).</p>",
         rank_by.as_str().to_uppercase()
     );
     for board in boards {

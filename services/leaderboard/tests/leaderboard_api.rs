@@ -159,6 +159,27 @@ fn http() -> reqwest::Client {
     reqwest::Client::new()
 }
 
+/// Submits `episodes` of `val` over gRPC; returns the submission id.
+async fn submit_val(
+    client: &mut LeaderboardClient<tonic::transport::Channel>,
+    participant: &str,
+    method: &str,
+    episodes: &[EpisodeActions],
+) -> String {
+    client
+        .submit(pb::SubmitRequest {
+            participant: participant.into(),
+            method: method.into(),
+            split: "val".into(),
+            episodes: wire_episodes(episodes),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .submission_id
+}
+
 /// Polls GetSubmission until the submission is scored or rejected (120 s at most).
 async fn wait_finished(
     client: &mut LeaderboardClient<tonic::transport::Channel>,
@@ -287,18 +308,7 @@ async fn replayed_submissions_score_what_the_evaluator_scores_and_rank_over_grpc
     // and still counts in every denominator.
     let mut partial = actions_of(&oracle);
     partial.pop();
-    let partial_id = client
-        .submit(pb::SubmitRequest {
-            participant: "team partial".into(),
-            method: "oracle-minus-one".into(),
-            split: "val".into(),
-            episodes: wire_episodes(&partial),
-            ..Default::default()
-        })
-        .await
-        .unwrap()
-        .into_inner()
-        .submission_id;
+    let partial_id = submit_val(&mut client, "team partial", "oracle-minus-one", &partial).await;
     let partial_scored = wait_finished(&mut client, &partial_id).await;
     let m = partial_scored.metrics.unwrap();
     assert_eq!(m.episodes as usize, EPISODES);
@@ -316,18 +326,7 @@ async fn replayed_submissions_score_what_the_evaluator_scores_and_rank_over_grpc
             steps: Vec::new(),
         })
         .collect();
-    let empty_id = client
-        .submit(pb::SubmitRequest {
-            participant: "team empty".into(),
-            method: "nothing".into(),
-            split: "val".into(),
-            episodes: wire_episodes(&empty),
-            ..Default::default()
-        })
-        .await
-        .unwrap()
-        .into_inner()
-        .submission_id;
+    let empty_id = submit_val(&mut client, "team empty", "nothing", &empty).await;
     let empty_scored = wait_finished(&mut client, &empty_id).await;
     let m = empty_scored.metrics.unwrap();
     assert_eq!((m.sr, m.isr, m.ispl, m.stl), (0.0, 0.0, 0.0, None));
