@@ -9,7 +9,6 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
-use tokio::net::TcpListener;
 use tpmddn_bench::agents::{Agent, OracleAgent, RandomAgent};
 use tpmddn_bench::episode::{Dataset, Episode, Split};
 use tpmddn_bench::eval::{EvalReport, EvalSettings, Evaluator};
@@ -18,9 +17,10 @@ use tpmddn_core::leaderboard::{
     EpisodeActions, NewSubmission, ReplayStep, SubmissionRequest, SubmissionState, SubmissionStore,
 };
 use tpmddn_leaderboard::grpc::leaderboard_router;
-use tpmddn_leaderboard::rest::{rest_router, serve_rest};
+use tpmddn_leaderboard::rest::rest_router;
 use tpmddn_leaderboard::{LeaderboardService, Replayer};
 use tpmddn_memory::SqlMemoryBank;
+use tpmddn_orchestrator::api::rest::spawn_on_loopback;
 use tpmddn_proto::convert::action_to_wire;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::leaderboard_client::LeaderboardClient;
@@ -125,20 +125,9 @@ async fn servers(engine: &Arc<SimulatorEngine>) -> Servers {
         .await
         .unwrap();
     let (router, _health) = leaderboard_router(service.clone()).await.unwrap();
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let grpc = listener.local_addr().unwrap();
-    tokio::spawn(tpmddn_proto::serve_router(
-        router,
-        listener,
-        std::future::pending(),
-    ));
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let rest = listener.local_addr().unwrap();
-    tokio::spawn(serve_rest(
-        rest_router(service.clone()),
-        listener,
-        std::future::pending(),
-    ));
+    let (grpc, rest) = spawn_on_loopback(router, rest_router(service.clone()))
+        .await
+        .unwrap();
     Servers {
         grpc,
         rest,

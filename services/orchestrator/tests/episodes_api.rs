@@ -10,7 +10,6 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use async_trait::async_trait;
-use tokio::net::TcpListener;
 use tokio::sync::mpsc::UnboundedSender;
 use tpmddn_bench::record::{EpisodeRecord, StopReason, SubtaskResult};
 use tpmddn_core::decision::{ReasonerUsage, Subtask};
@@ -19,7 +18,7 @@ use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
-use tpmddn_orchestrator::api::rest::{rest_router, serve_rest};
+use tpmddn_orchestrator::api::rest::{rest_router, spawn_on_loopback};
 use tpmddn_orchestrator::executor::{
     Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
     StatusJudgement, StepRecord, Tempo, TopDownPicture,
@@ -295,20 +294,9 @@ async fn servers(executor: TestDoubleExecutor) -> Servers {
     let store = store_at(&dir.path().join("runs.db")).await;
     let manager = RunManager::start(store, Arc::new(executor)).await.unwrap();
     let (router, _health) = episodes_router(manager.clone()).await.unwrap();
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let grpc = listener.local_addr().unwrap();
-    tokio::spawn(tpmddn_proto::serve_router(
-        router,
-        listener,
-        std::future::pending(),
-    ));
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let rest = listener.local_addr().unwrap();
-    tokio::spawn(serve_rest(
-        rest_router(manager.clone()),
-        listener,
-        std::future::pending(),
-    ));
+    let (grpc, rest) = spawn_on_loopback(router, rest_router(manager.clone()))
+        .await
+        .unwrap();
     Servers {
         grpc,
         rest,

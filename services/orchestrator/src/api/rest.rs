@@ -98,6 +98,26 @@ pub async fn serve_rest(
         .await
 }
 
+/// Serves `grpc` (a tonic router) and `rest` (an axum router) in background tasks, each on its
+/// own freshly bound `127.0.0.1` port 0, until the runtime stops; returns the gRPC address and
+/// the REST address (what the end-to-end tests of the episodes API and the leaderboard need).
+pub async fn spawn_on_loopback(
+    grpc: tonic::transport::server::Router,
+    rest: Router,
+) -> std::io::Result<(std::net::SocketAddr, std::net::SocketAddr)> {
+    let grpc_listener = TcpListener::bind("127.0.0.1:0").await?;
+    let grpc_addr = grpc_listener.local_addr()?;
+    let rest_listener = TcpListener::bind("127.0.0.1:0").await?;
+    let rest_addr = rest_listener.local_addr()?;
+    tokio::spawn(tpmddn_proto::serve_router(
+        grpc,
+        grpc_listener,
+        std::future::pending(),
+    ));
+    tokio::spawn(serve_rest(rest, rest_listener, std::future::pending()));
+    Ok((grpc_addr, rest_addr))
+}
+
 async fn not_found() -> ApiError {
     ApiError(CoreError::not_found("no such route"))
 }
