@@ -54,6 +54,12 @@ impl EvalSettings {
         self.agent.validate()?;
         Ok(())
     }
+
+    /// The step budget Len_max of `episode` under these settings: the override when set,
+    /// else the episode's own.
+    pub fn step_budget(&self, episode: &Episode) -> u32 {
+        self.max_steps.unwrap_or(episode.max_steps)
+    }
 }
 
 /// The outcome of a run over many episodes.
@@ -145,7 +151,7 @@ impl Evaluator {
         repeat: u32,
     ) -> Result<EpisodeRecord, BenchError> {
         let started = Instant::now();
-        let max_steps = self.settings.max_steps.unwrap_or(episode.max_steps);
+        let max_steps = self.settings.step_budget(episode);
         let session = self
             .sim
             .create_session(SessionSpec {
@@ -295,7 +301,7 @@ fn error_record(
         Some(ep),
         agent,
         repeat,
-        settings.max_steps.unwrap_or(ep.max_steps),
+        settings.step_budget(ep),
         e.to_string(),
     )
 }

@@ -93,11 +93,7 @@ impl Replayer {
                     episode.episode_id
                 )));
             }
-            let budget = self
-                .evaluator
-                .settings()
-                .max_steps
-                .unwrap_or(spec.max_steps) as usize;
+            let budget = self.evaluator.settings().step_budget(spec) as usize;
             episode.steps.truncate(budget);
             let subtasks = spec.subtasks.len();
             for (j, step) in episode.steps.iter_mut().enumerate() {
