@@ -83,15 +83,21 @@ pub fn encode_rgb_runs(rgb: &[u8]) -> Option<Vec<u8>> {
 /// over RGB bytes with `lag = 3`, three times the run of the first pixel plus up to two bytes
 /// the next pixel happens to share.
 ///
-/// Compares 64 elements at a time (slice equality, vectorised) and scans element by element
-/// only in the block where the prefix ends.
-fn equal_prefix<T: PartialEq>(values: &[T], lag: usize) -> usize {
+/// Compares 64 elements at a time (a fold without early exit, which the compiler vectorises
+/// inline; slice equality would call `memcmp` once a block) and scans element by element only
+/// in the block where the prefix ends.
+fn equal_prefix<T: PartialEq + Copy>(values: &[T], lag: usize) -> usize {
     const BLOCK: usize = 64;
     if values.len() <= lag {
         return values.len();
     }
     let mut i = lag;
-    while i + BLOCK <= values.len() && values[i..i + BLOCK] == values[i - lag..i - lag + BLOCK] {
+    while i + BLOCK <= values.len()
+        && values[i..i + BLOCK]
+            .iter()
+            .zip(&values[i - lag..i - lag + BLOCK])
+            .fold(true, |equal, (a, b)| equal & (a == b))
+    {
         i += BLOCK;
     }
     while i < values.len() && values[i] == values[i - lag] {
