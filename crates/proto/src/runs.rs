@@ -86,7 +86,7 @@ pub fn encode_rgb_runs(rgb: &[u8]) -> Option<Vec<u8>> {
 /// Compares 64 elements at a time (a fold without early exit, which the compiler vectorises
 /// inline; slice equality would call `memcmp` once a block) and scans element by element only
 /// in the block where the prefix ends.
-fn equal_prefix<T: PartialEq + Copy>(values: &[T], lag: usize) -> usize {
+fn equal_prefix<T: PartialEq>(values: &[T], lag: usize) -> usize {
     const BLOCK: usize = 64;
     if values.len() <= lag {
         return values.len();

@@ -109,6 +109,20 @@ pub async fn serve_router(
     Ok(())
 }
 
+/// Serves `router` in a background task on a freshly bound `127.0.0.1` port 0 until the
+/// runtime stops (a failure is logged, not returned); returns the bound address. For tests and
+/// for the gRPC wiring on one machine.
+pub async fn spawn_on_loopback(router: Router) -> std::io::Result<std::net::SocketAddr> {
+    let listener = TcpListener::bind("127.0.0.1:0").await?;
+    let addr = listener.local_addr()?;
+    tokio::spawn(async move {
+        if let Err(e) = serve_router(router, listener, std::future::pending()).await {
+            tracing::error!(error = %e, %addr, "a loopback gRPC server failed");
+        }
+    });
+    Ok(addr)
+}
+
 /// Serves `simulator` (with health and reflection) on `listener` until `shutdown` completes.
 pub async fn serve_simulator<S>(
     simulator: Arc<S>,

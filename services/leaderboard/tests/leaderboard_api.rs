@@ -20,7 +20,7 @@ use tpmddn_leaderboard::grpc::leaderboard_router;
 use tpmddn_leaderboard::rest::rest_router;
 use tpmddn_leaderboard::{LeaderboardService, Replayer};
 use tpmddn_memory::SqlMemoryBank;
-use tpmddn_orchestrator::api::rest::spawn_on_loopback;
+use tpmddn_orchestrator::api::rest::spawn_api_on_loopback;
 use tpmddn_proto::convert::action_to_wire;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::leaderboard_client::LeaderboardClient;
@@ -125,7 +125,7 @@ async fn servers(engine: &Arc<SimulatorEngine>) -> Servers {
         .await
         .unwrap();
     let (router, _health) = leaderboard_router(service.clone()).await.unwrap();
-    let (grpc, rest) = spawn_on_loopback(router, rest_router(service.clone()))
+    let (grpc, rest) = spawn_api_on_loopback(router, rest_router(service.clone()))
         .await
         .unwrap();
     Servers {

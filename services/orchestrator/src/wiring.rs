@@ -95,21 +95,13 @@ pub async fn loopback_services(
     use tpmddn_proto::decision::{DecisionClient, decision_router};
     use tpmddn_proto::mapping::{MappingClient, mapping_router};
     use tpmddn_proto::planner::{PlannerClient, PolicyClient, planner_router};
-    use tpmddn_proto::server::{serve_router, simulator_router};
+    use tpmddn_proto::server::{simulator_router, spawn_on_loopback};
     use tpmddn_proto::simulator::SimulatorClient;
 
     async fn serve(router: tonic::transport::server::Router) -> Result<String, CoreError> {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        let addr = spawn_on_loopback(router)
             .await
-            .map_err(|e| CoreError::unavailable(format!("binding a loopback port: {e}")))?;
-        let addr = listener
-            .local_addr()
-            .map_err(|e| CoreError::unavailable(format!("reading the bound address: {e}")))?;
-        tokio::spawn(async move {
-            if let Err(e) = serve_router(router, listener, std::future::pending()).await {
-                tracing::error!(error = %e, "a loopback server failed");
-            }
-        });
+            .map_err(|e| CoreError::unavailable(format!("serving on a loopback port: {e}")))?;
         Ok(format!("http://{addr}"))
     }
     let serve_error = |e: tpmddn_proto::server::ServeError| CoreError::internal(e.to_string());

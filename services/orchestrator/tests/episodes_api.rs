@@ -18,7 +18,7 @@ use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
-use tpmddn_orchestrator::api::rest::{rest_router, spawn_on_loopback};
+use tpmddn_orchestrator::api::rest::{rest_router, spawn_api_on_loopback};
 use tpmddn_orchestrator::executor::{
     Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
     StatusJudgement, StepRecord, Tempo, TopDownPicture,
@@ -294,7 +294,7 @@ async fn servers(executor: TestDoubleExecutor) -> Servers {
     let store = store_at(&dir.path().join("runs.db")).await;
     let manager = RunManager::start(store, Arc::new(executor)).await.unwrap();
     let (router, _health) = episodes_router(manager.clone()).await.unwrap();
-    let (grpc, rest) = spawn_on_loopback(router, rest_router(manager.clone()))
+    let (grpc, rest) = spawn_api_on_loopback(router, rest_router(manager.clone()))
         .await
         .unwrap();
     Servers {

@@ -8,7 +8,6 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use tokio::net::TcpListener;
 use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_core::decision::{
@@ -32,7 +31,7 @@ use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
 use tpmddn_proto::decision::{DecisionClient, decision_router};
 use tpmddn_proto::mapping::{MappingClient, mapping_router};
 use tpmddn_proto::planner::{PlannerClient, PolicyClient, planner_router};
-use tpmddn_proto::server::{serve_router, simulator_router};
+use tpmddn_proto::server::{simulator_router, spawn_on_loopback};
 use tpmddn_proto::simulator::SimulatorClient;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
@@ -66,11 +65,7 @@ fn sqlite_url(dir: &tempfile::TempDir, name: &str) -> String {
 }
 
 async fn serve(router: tonic::transport::server::Router) -> String {
-    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let addr = listener.local_addr().expect("addr");
-    tokio::spawn(async move {
-        let _ = serve_router(router, listener, std::future::pending()).await;
-    });
+    let addr = spawn_on_loopback(router).await.expect("a loopback port");
     format!("http://{addr}")
 }
 
@@ -737,13 +732,11 @@ async fn bad_house_json_is_refused_over_the_api() {
     assert!(e.message().contains("goals[1]"), "{}", e.message());
 
     // REST: 400 with the same message.
-    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let rest = listener.local_addr().expect("addr");
-    tokio::spawn(tpmddn_orchestrator::api::rest::serve_rest(
+    let rest = tpmddn_orchestrator::api::rest::spawn_rest_on_loopback(
         tpmddn_orchestrator::api::rest::rest_router(manager),
-        listener,
-        std::future::pending(),
-    ));
+    )
+    .await
+    .expect("a loopback port");
     let body = serde_json::json!({
         "custom": {
             "instruction": "sit down somewhere soft",

@@ -98,23 +98,29 @@ pub async fn serve_rest(
         .await
 }
 
-/// Serves `grpc` (a tonic router) and `rest` (an axum router) in background tasks, each on its
-/// own freshly bound `127.0.0.1` port 0, until the runtime stops; returns the gRPC address and
-/// the REST address (what the end-to-end tests of the episodes API and the leaderboard need).
-pub async fn spawn_on_loopback(
+/// Serves `rest` (an axum router) in a background task on a freshly bound `127.0.0.1` port 0
+/// until the runtime stops (a failure is logged); returns the bound address.
+pub async fn spawn_rest_on_loopback(rest: Router) -> std::io::Result<std::net::SocketAddr> {
+    let listener = TcpListener::bind("127.0.0.1:0").await?;
+    let addr = listener.local_addr()?;
+    tokio::spawn(async move {
+        if let Err(e) = serve_rest(rest, listener, std::future::pending()).await {
+            tracing::error!(error = %e, %addr, "a loopback REST server failed");
+        }
+    });
+    Ok(addr)
+}
+
+/// Serves `grpc` (a tonic router) and `rest` (an axum router) each on its own loopback port 0
+/// ([`tpmddn_proto::server::spawn_on_loopback`], [`spawn_rest_on_loopback`]); returns the gRPC
+/// address and the REST address (what the end-to-end tests of the episodes API and the
+/// leaderboard need).
+pub async fn spawn_api_on_loopback(
     grpc: tonic::transport::server::Router,
     rest: Router,
 ) -> std::io::Result<(std::net::SocketAddr, std::net::SocketAddr)> {
-    let grpc_listener = TcpListener::bind("127.0.0.1:0").await?;
-    let grpc_addr = grpc_listener.local_addr()?;
-    let rest_listener = TcpListener::bind("127.0.0.1:0").await?;
-    let rest_addr = rest_listener.local_addr()?;
-    tokio::spawn(tpmddn_proto::serve_router(
-        grpc,
-        grpc_listener,
-        std::future::pending(),
-    ));
-    tokio::spawn(serve_rest(rest, rest_listener, std::future::pending()));
+    let grpc_addr = tpmddn_proto::server::spawn_on_loopback(grpc).await?;
+    let rest_addr = spawn_rest_on_loopback(rest).await?;
     Ok((grpc_addr, rest_addr))
 }
 
