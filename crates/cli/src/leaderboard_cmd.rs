@@ -8,12 +8,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
+use tpmddn_api::ErrorView;
 use tpmddn_core::Action;
 use tpmddn_core::leaderboard::{
     DeclaredColumns, EpisodeActions, ReplayStep, SubmissionRequest, SubmissionState,
 };
 use tpmddn_leaderboard::model::{LeaderboardView, SubmissionView, SubmitSubmission};
-use tpmddn_orchestrator::api::model::ErrorView;
 
 /// The leaderboard's client commands.
 #[derive(Debug, Subcommand)]

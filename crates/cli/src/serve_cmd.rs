@@ -167,11 +167,7 @@ async fn serve_leaderboard(args: LeaderboardArgs) -> anyhow::Result<()> {
     let service = LeaderboardService::start(store, Arc::new(replayer)).await?;
     let http = bind("leaderboard http", &args.http_listen).await?;
     let app = rest::rest_router(service.clone());
-    tokio::spawn(async move {
-        if let Err(e) = rest::serve_rest(app, http, shutdown_signal()).await {
-            tracing::error!(error = %e, "the REST server failed");
-        }
-    });
+    spawn_rest(app, http);
     let routes = Routes::new(leaderboard_service(service.clone()));
     let result = serve(
         "leaderboard",
@@ -300,11 +296,7 @@ async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
     let manager = RunManager::start(sql, executor).await?;
     let http = bind("orchestrator http", &args.http_listen).await?;
     let app = rest::rest_router(manager.clone());
-    tokio::spawn(async move {
-        if let Err(e) = rest::serve_rest(app, http, shutdown_signal()).await {
-            tracing::error!(error = %e, "the REST server failed");
-        }
-    });
+    spawn_rest(app, http);
     let routes = Routes::new(episodes_service(manager.clone()));
     let result = serve(
         "orchestrator",
@@ -532,6 +524,16 @@ async fn track(
         started.elapsed().as_secs_f64(),
     );
     response
+}
+
+/// Serves `app` on `http` in the background until the process is told to stop (a failure is
+/// logged).
+fn spawn_rest(app: axum::Router, http: tokio::net::TcpListener) {
+    tokio::spawn(async move {
+        if let Err(e) = tpmddn_api::serve_rest(app, http, shutdown_signal()).await {
+            tracing::error!(error = %e, "the REST server failed");
+        }
+    });
 }
 
 /// Resolves on Ctrl-C or SIGTERM.

@@ -70,6 +70,24 @@ impl ErrorKind {
         }
     }
 
+    /// Every kind, in the order of the enum.
+    pub const ALL: [ErrorKind; 9] = [
+        ErrorKind::InvalidArgument,
+        ErrorKind::NotFound,
+        ErrorKind::AlreadyExists,
+        ErrorKind::FailedPrecondition,
+        ErrorKind::ResourceExhausted,
+        ErrorKind::Unavailable,
+        ErrorKind::DeadlineExceeded,
+        ErrorKind::Cancelled,
+        ErrorKind::Internal,
+    ];
+
+    /// The kind named `name` (its `Display` form, `NotFound`); `None` for any other text.
+    pub fn from_name(name: &str) -> Option<ErrorKind> {
+        Self::ALL.into_iter().find(|k| k.to_string() == name)
+    }
+
     /// Whether this is the caller's fault (not logged by servers) rather than the server's.
     pub const fn is_client_error(self) -> bool {
         matches!(
@@ -129,23 +147,21 @@ impl fmt::Display for ErrorKind {
 mod tests {
     use super::*;
 
-    const ALL: [ErrorKind; 9] = [
-        ErrorKind::InvalidArgument,
-        ErrorKind::NotFound,
-        ErrorKind::AlreadyExists,
-        ErrorKind::FailedPrecondition,
-        ErrorKind::ResourceExhausted,
-        ErrorKind::Unavailable,
-        ErrorKind::DeadlineExceeded,
-        ErrorKind::Cancelled,
-        ErrorKind::Internal,
-    ];
-
     #[test]
     fn grpc_codes_round_trip_through_the_table() {
-        for kind in ALL {
+        for kind in ErrorKind::ALL {
             assert_eq!(ErrorKind::from_grpc_code(kind.mapping().grpc_code), kind);
         }
+    }
+
+    #[test]
+    fn kinds_round_trip_through_their_names() {
+        for kind in ErrorKind::ALL {
+            assert_eq!(ErrorKind::from_name(&kind.to_string()), Some(kind));
+        }
+        assert_eq!(ErrorKind::from_name("NotFound"), Some(ErrorKind::NotFound));
+        assert_eq!(ErrorKind::from_name("not_found"), None);
+        assert_eq!(ErrorKind::from_name(""), None);
     }
 
     #[test]

@@ -179,8 +179,9 @@ pub enum SubmissionOutcome {
     },
     /// Could not be scored.
     Rejected {
-        /// Why.
-        error: String,
+        /// Why: the kind (`NotFound` for a split the dataset no longer has, `Internal` for an
+        /// episode that could not be replayed) and a message.
+        error: CoreError,
     },
 }
 
@@ -207,8 +208,8 @@ pub struct SubmissionRow {
     pub scores: Option<Scores>,
     /// The full aggregate measures, JSON; empty until scored.
     pub metrics_json: String,
-    /// Why it was rejected.
-    pub error: Option<String>,
+    /// Why it was rejected: the error's kind and message.
+    pub error: Option<CoreError>,
     /// When it was received, ms since the epoch.
     pub submitted_ms: i64,
     /// When it was scored or rejected, ms since the epoch.

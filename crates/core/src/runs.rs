@@ -132,8 +132,8 @@ pub struct RunRow {
     pub episodes_done: u32,
     /// Aggregate measures over the stored results, JSON; empty: none yet.
     pub summary_json: String,
-    /// Why it failed (state failed), or a note on cancellation.
-    pub error: Option<String>,
+    /// Why it failed (state failed): the error's kind and message.
+    pub error: Option<CoreError>,
     /// When it was created, ms since the epoch.
     pub created_ms: i64,
     /// When it first started running, ms since the epoch.
@@ -176,14 +176,14 @@ pub trait RunStore: Send + Sync {
     /// duplicate `run_id` is `AlreadyExists`.
     async fn create_run(&self, run: NewRun) -> Result<(RunRow, bool), CoreError>;
 
-    /// Moves run `run_id` to `state` (with `error`) if its current state is one of `from`
+    /// Moves run `run_id` to `state` (with `error`, kind and message) if its current state is one of `from`
     /// (empty: any). The first move to running sets `started_ms`; a move to a terminal state
     /// sets `finished_ms`. Returns the run afterwards and whether it moved.
     async fn set_run_state(
         &self,
         run_id: &str,
         state: RunState,
-        error: Option<&str>,
+        error: Option<&CoreError>,
         from: &[RunState],
     ) -> Result<(RunRow, bool), CoreError>;
 

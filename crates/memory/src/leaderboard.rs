@@ -25,7 +25,7 @@ const MAX_DESCRIPTION_BYTES: usize = 4000;
 
 const SUBMISSION_COLUMNS: &str = "submission_id, state, participant, method, description, split, \
      zero_shot, large_model_inference, explicit_history, episodes_submitted, sr, isr, ispl, stl, \
-     metrics_json, error, submitted_ms, scored_ms";
+     metrics_json, error, error_kind, submitted_ms, scored_ms";
 
 struct SubmissionRowSql(SubmissionRow);
 
@@ -67,7 +67,7 @@ impl<'r> FromRow<'r, AnyRow> for SubmissionRowSql {
             episodes_submitted: get_u32(row, "episodes_submitted")?,
             scores,
             metrics_json: row.try_get("metrics_json")?,
-            error: row.try_get("error")?,
+            error: crate::stored_error(row)?,
             submitted_ms: row.try_get("submitted_ms")?,
             scored_ms: row.try_get("scored_ms")?,
         }))
@@ -263,17 +263,13 @@ impl SubmissionStore for SqlMemoryBank {
                     None,
                 )
             }
-            SubmissionOutcome::Rejected { error } => (
-                SubmissionState::Rejected,
-                None,
-                "",
-                "",
-                Some(error.as_str()),
-            ),
+            SubmissionOutcome::Rejected { error } => {
+                (SubmissionState::Rejected, None, "", "", Some(error))
+            }
         };
         let done = sqlx::query(
             "UPDATE submissions SET state = $2, sr = $3, isr = $4, ispl = $5, stl = $6, \
-             metrics_json = $7, records_json = $8, error = $9, scored_ms = $10 \
+             metrics_json = $7, records_json = $8, error = $9, scored_ms = $10, error_kind = $11 \
              WHERE submission_id = $1 AND state IN ('pending', 'scoring')",
         )
         .bind(submission_id)
@@ -284,8 +280,9 @@ impl SubmissionStore for SqlMemoryBank {
         .bind(scores.and_then(|s| s.stl))
         .bind(metrics_json)
         .bind(records_json)
-        .bind(error)
+        .bind(error.map(|e| e.message.as_str()))
         .bind(now_ms())
+        .bind(error.map(|e| e.kind.to_string()))
         .execute(&self.pool)
         .await
         .map_err(db("finishing the submission"))?;

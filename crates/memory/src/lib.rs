@@ -261,6 +261,21 @@ pub(crate) fn corrupt(what: &str, value: impl std::fmt::Display) -> CoreError {
     ))
 }
 
+/// A stored error (columns `error`, its message, and `error_kind`, an [`ErrorKind`] name):
+/// `None` without a message; a message stored without a kind (before migration 4) or with a
+/// kind this build does not know reads as `Internal`.
+pub(crate) fn stored_error(row: &AnyRow) -> Result<Option<CoreError>, sqlx::Error> {
+    let message: Option<String> = row.try_get("error")?;
+    let kind: Option<String> = row.try_get("error_kind")?;
+    Ok(message.map(|m| {
+        let kind = kind
+            .as_deref()
+            .and_then(ErrorKind::from_name)
+            .unwrap_or(ErrorKind::Internal);
+        CoreError::new(kind, m)
+    }))
+}
+
 pub(crate) fn get_u32(row: &AnyRow, col: &str) -> Result<u32, sqlx::Error> {
     let v: i64 = row.try_get(col)?;
     u32::try_from(v).map_err(|e| sqlx::Error::Decode(format!("{col} = {v}: {e}").into()))

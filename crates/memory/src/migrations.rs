@@ -40,6 +40,11 @@ pub const SQLITE: &[Embedded] = &[
         "leaderboard",
         include_str!("../../../migrations/sqlite/0003_leaderboard.sql"),
     ),
+    (
+        4,
+        "error kinds",
+        include_str!("../../../migrations/sqlite/0004_error_kinds.sql"),
+    ),
 ];
 
 /// Postgres migrations, by version.
@@ -58,6 +63,11 @@ pub const POSTGRES: &[Embedded] = &[
         3,
         "leaderboard",
         include_str!("../../../migrations/postgres/0003_leaderboard.sql"),
+    ),
+    (
+        4,
+        "error kinds",
+        include_str!("../../../migrations/postgres/0004_error_kinds.sql"),
     ),
 ];
 

@@ -18,8 +18,8 @@ use crate::{SqlMemoryBank, corrupt, db, get_u32, now_ms};
 const MAX_ID_BYTES: usize = 200;
 
 const RUN_COLUMNS: &str = "seq, run_id, request_id, state, label, spec_json, request_json, \
-     episodes_json, episodes_total, episodes_done, summary_json, error, created_ms, started_ms, \
-     finished_ms";
+     episodes_json, episodes_total, episodes_done, summary_json, error, error_kind, created_ms, \
+     started_ms, finished_ms";
 
 const RESULT_COLUMNS: &str = "run_id, episode_id, repeat_index, ordinal, result_json, finished_ms";
 
@@ -48,7 +48,7 @@ impl<'r> FromRow<'r, AnyRow> for RunRowSql {
                 episodes_total: get_u32(row, "episodes_total")?,
                 episodes_done: get_u32(row, "episodes_done")?,
                 summary_json: row.try_get("summary_json")?,
-                error: row.try_get("error")?,
+                error: crate::stored_error(row)?,
                 created_ms: row.try_get("created_ms")?,
                 started_ms: row.try_get("started_ms")?,
                 finished_ms: row.try_get("finished_ms")?,
@@ -159,7 +159,7 @@ impl RunStore for SqlMemoryBank {
         &self,
         run_id: &str,
         state: RunState,
-        error: Option<&str>,
+        error: Option<&CoreError>,
         from: &[RunState],
     ) -> Result<(RunRow, bool), CoreError> {
         check_id("run id", run_id)?;
@@ -169,17 +169,18 @@ impl RunStore for SqlMemoryBank {
         let filter = if from.is_empty() {
             String::new()
         } else {
-            format!(" AND state IN ({})", placeholders(6, from.len()))
+            format!(" AND state IN ({})", placeholders(7, from.len()))
         };
         let mut query = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "UPDATE runs SET state = $2, error = $3, started_ms = COALESCE(started_ms, $4), \
+            "UPDATE runs SET state = $2, error = $3, error_kind = $6, started_ms = COALESCE(started_ms, $4), \
              finished_ms = COALESCE($5, finished_ms) WHERE run_id = $1{filter}"
         )))
         .bind(run_id)
         .bind(state.as_str())
-        .bind(error)
+        .bind(error.map(|e| e.message.as_str()))
         .bind(started)
-        .bind(finished);
+        .bind(finished)
+        .bind(error.map(|e| e.kind.to_string()));
         for s in from {
             query = query.bind(s.as_str());
         }

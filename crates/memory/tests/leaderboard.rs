@@ -9,7 +9,7 @@ use tpmddn_core::leaderboard::{
     DeclaredColumns, EpisodeActions, NewSubmission, RankBy, ReplayStep, Scores, SubmissionOutcome,
     SubmissionRequest, SubmissionState, SubmissionStore,
 };
-use tpmddn_core::{Action, ErrorKind};
+use tpmddn_core::{Action, CoreError, ErrorKind};
 use tpmddn_memory::{Dialect, SqlMemoryBank};
 
 /// A prefix that no other run (or concurrent test) uses, for ids in a shared database.
@@ -151,7 +151,7 @@ async fn lifecycle(store: &SqlMemoryBank) {
         .finish_submission(
             &id,
             SubmissionOutcome::Rejected {
-                error: "late".into(),
+                error: CoreError::internal("late"),
             },
         )
         .await
@@ -164,7 +164,7 @@ async fn lifecycle(store: &SqlMemoryBank) {
         .finish_submission(
             &other,
             SubmissionOutcome::Rejected {
-                error: "episode val-0001 could not be replayed".into(),
+                error: CoreError::not_found("no dataset split \"val\""),
             },
         )
         .await
@@ -172,9 +172,10 @@ async fn lifecycle(store: &SqlMemoryBank) {
     assert!(moved);
     assert_eq!(rejected.state, SubmissionState::Rejected);
     assert!(rejected.scores.is_none());
+    // The kind is kept with the message.
     assert_eq!(
-        rejected.error.as_deref(),
-        Some("episode val-0001 could not be replayed")
+        rejected.error,
+        Some(CoreError::not_found("no dataset split \"val\""))
     );
     let board = store.leaderboard(&split, RankBy::Sr, 0, "").await.unwrap();
     let listed: Vec<&str> = board

@@ -4,8 +4,8 @@
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use tpmddn_core::ErrorKind;
 use tpmddn_core::runs::{EpisodeResultRow, NewRun, RunState, RunStore};
+use tpmddn_core::{CoreError, ErrorKind};
 use tpmddn_memory::{Dialect, SqlMemoryBank};
 
 /// A prefix that no other run (or concurrent test) uses, for ids in a shared database.
@@ -159,12 +159,18 @@ async fn suite(store: &SqlMemoryBank) {
 
     // A terminal move sets finished_ms and the error.
     let (r, moved) = store
-        .set_run_state(&id, RunState::Failed, Some("broke"), &[])
+        .set_run_state(
+            &id,
+            RunState::Failed,
+            Some(&CoreError::unavailable("broke")),
+            &[],
+        )
         .await
         .unwrap();
     assert!(moved);
     assert_eq!(r.state, RunState::Failed);
-    assert_eq!(r.error.as_deref(), Some("broke"));
+    assert_eq!(r.error, Some(CoreError::unavailable("broke")));
+    assert_eq!(store.get_run(&id).await.unwrap().error, r.error);
     assert!(r.finished_ms.is_some());
     assert_eq!(r.summary_json, "{\"sr\":0.5}");
     assert_eq!(r.started_ms, Some(started));

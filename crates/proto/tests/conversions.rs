@@ -434,18 +434,7 @@ fn scene_info_round_trips_and_requires_geometry() {
 
 #[test]
 fn error_table_maps_every_kind_both_ways() {
-    let kinds = [
-        ErrorKind::InvalidArgument,
-        ErrorKind::NotFound,
-        ErrorKind::AlreadyExists,
-        ErrorKind::FailedPrecondition,
-        ErrorKind::ResourceExhausted,
-        ErrorKind::Unavailable,
-        ErrorKind::DeadlineExceeded,
-        ErrorKind::Cancelled,
-        ErrorKind::Internal,
-    ];
-    for kind in kinds {
+    for kind in ErrorKind::ALL {
         let err = CoreError::new(kind, format!("boom: {kind} — ünïcode"));
         let status = status_from_error(&err);
         assert_eq!(i32::from(status.code()), kind.mapping().grpc_code);

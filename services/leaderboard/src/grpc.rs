@@ -8,13 +8,12 @@ use tonic::service::Routes;
 use tonic::transport::server::Router;
 use tonic::{Request, Response, Status};
 use tonic_health::server::HealthReporter;
+use tpmddn_api::{EpisodeRecordView, MetricsView, metrics_to_wire, record_to_wire, timestamp};
 use tpmddn_core::CoreError;
 use tpmddn_core::decision::ReasonerUsage;
 use tpmddn_core::leaderboard::{
     DeclaredColumns, EpisodeActions, RankBy, ReplayStep, SubmissionRequest, SubmissionState,
 };
-use tpmddn_orchestrator::api::grpc::{metrics_to_wire, record_to_wire, timestamp};
-use tpmddn_orchestrator::api::model::{EpisodeRecordView, MetricsView};
 use tpmddn_proto::convert::action_from_wire;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::leaderboard_server::{Leaderboard, LeaderboardServer};
@@ -147,12 +146,7 @@ pub fn submission_to_wire(v: &SubmissionView) -> pb::Submission {
         episodes: v
             .episodes
             .iter()
-            .map(|r| {
-                record_to_wire(&EpisodeRecordView {
-                    record: r.clone(),
-                    usage: ReasonerUsage::default(),
-                })
-            })
+            .map(|r| record_to_wire(&EpisodeRecordView::without_cost(r.clone())))
             .collect(),
         submitted_at: Some(timestamp(v.submitted_ms)),
         scored_at: v.scored_ms.map(timestamp),

@@ -7,12 +7,12 @@
 //! Rates are fractions in [0, 1]; STL is in steps; times are RFC 3339 (UTC).
 
 use serde::{Deserialize, Serialize};
+use tpmddn_api::ErrorView;
 use tpmddn_bench::record::{EpisodeRecord, Metrics};
 use tpmddn_core::leaderboard::{
     DeclaredColumns, EpisodeActions, RankBy, ReplayStep, SubmissionRequest, SubmissionState,
 };
 use tpmddn_core::{Action, CoreError};
-use tpmddn_orchestrator::api::model::ErrorView;
 
 /// One action of a submission (`ReplayStep`).
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]

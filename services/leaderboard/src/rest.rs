@@ -20,21 +20,14 @@ use axum::response::{Html, IntoResponse};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
-use tpmddn_core::CoreError;
+use tpmddn_api::{ApiError, no_such_route};
 use tpmddn_core::leaderboard::{MAX_LEADERBOARD_PAGE_SIZE, RankBy};
-use tpmddn_orchestrator::api::rest::ApiError;
 
 use crate::model::{LeaderboardView, SubmissionView, SubmitSubmission};
 use crate::service::LeaderboardService;
 
-pub use tpmddn_orchestrator::api::rest::serve_rest;
-
 /// The OpenAPI 3 document of this API (`services/leaderboard/openapi.json`).
 pub const OPENAPI_JSON: &str = include_str!("../openapi.json");
-
-fn bad_request(what: &str, e: impl std::fmt::Display) -> ApiError {
-    ApiError(CoreError::invalid_argument(format!("{what}: {e}")))
-}
 
 /// The router of the leaderboard's REST API and web page over `service`.
 pub fn rest_router(service: LeaderboardService) -> Router {
@@ -44,12 +37,8 @@ pub fn rest_router(service: LeaderboardService) -> Router {
         .route("/v1/submissions/{id}", get(get_submission))
         .route("/v1/leaderboard/{split}", get(leaderboard))
         .route("/openapi.json", get(openapi))
-        .fallback(not_found)
+        .fallback(no_such_route)
         .with_state(service)
-}
-
-async fn not_found() -> ApiError {
-    ApiError(CoreError::not_found("no such route"))
 }
 
 async fn openapi() -> impl IntoResponse {
@@ -60,7 +49,7 @@ async fn submit(
     State(service): State<LeaderboardService>,
     body: Result<Json<SubmitSubmission>, JsonRejection>,
 ) -> Result<Json<SubmissionView>, ApiError> {
-    let Json(body) = body.map_err(|e| bad_request("request body", e.body_text()))?;
+    let Json(body) = body.map_err(|e| ApiError::bad_request("request body", e.body_text()))?;
     Ok(Json(service.submit(body.to_request()?).await?))
 }
 
@@ -76,8 +65,8 @@ async fn get_submission(
     path: Result<Path<String>, PathRejection>,
     query: Result<Query<GetQuery>, QueryRejection>,
 ) -> Result<Json<SubmissionView>, ApiError> {
-    let Path(id) = path.map_err(|e| bad_request("path", e.body_text()))?;
-    let Query(q) = query.map_err(|e| bad_request("query", e.body_text()))?;
+    let Path(id) = path.map_err(|e| ApiError::bad_request("path", e.body_text()))?;
+    let Query(q) = query.map_err(|e| ApiError::bad_request("query", e.body_text()))?;
     Ok(Json(service.get(&id, q.include_episodes).await?))
 }
 
@@ -95,8 +84,8 @@ async fn leaderboard(
     path: Result<Path<String>, PathRejection>,
     query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<LeaderboardView>, ApiError> {
-    let Path(split) = path.map_err(|e| bad_request("path", e.body_text()))?;
-    let Query(q) = query.map_err(|e| bad_request("query", e.body_text()))?;
+    let Path(split) = path.map_err(|e| ApiError::bad_request("path", e.body_text()))?;
+    let Query(q) = query.map_err(|e| ApiError::bad_request("query", e.body_text()))?;
     let rank_by: RankBy = q.rank_by.parse()?;
     Ok(Json(
         service
@@ -109,7 +98,7 @@ async fn page(
     State(service): State<LeaderboardService>,
     query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Html<String>, ApiError> {
-    let Query(q) = query.map_err(|e| bad_request("query", e.body_text()))?;
+    let Query(q) = query.map_err(|e| ApiError::bad_request("query", e.body_text()))?;
     let rank_by: RankBy = q.rank_by.parse()?;
     let mut boards = Vec::new();
     for split in service.splits() {

@@ -10,14 +10,13 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
+use tpmddn_api::{ErrorView, fresh_id, rfc3339};
 use tpmddn_bench::record::{EpisodeRecord, Metrics};
 use tpmddn_core::CoreError;
 use tpmddn_core::leaderboard::{
     NewSubmission, RankBy, Scores, SubmissionOutcome, SubmissionRequest, SubmissionRow,
     SubmissionState, SubmissionStore,
 };
-use tpmddn_orchestrator::api::manager::fresh_id;
-use tpmddn_orchestrator::api::model::{ErrorView, rfc3339};
 use tracing::Instrument;
 
 use crate::model::{LeaderboardEntryView, LeaderboardView, SubmissionView};
@@ -204,10 +203,7 @@ fn view(row: &SubmissionRow, episodes: Vec<EpisodeRecord>) -> Result<SubmissionV
         episodes,
         submitted_at: rfc3339(row.submitted_ms),
         scored_at: row.scored_ms.map(rfc3339),
-        error: row.error.as_ref().map(|m| ErrorView {
-            code: "Internal".to_string(),
-            message: m.clone(),
-        }),
+        error: row.error.as_ref().map(ErrorView::from),
         zero_shot: row.declared.zero_shot,
         large_model_inference: row.declared.large_model_inference,
         explicit_history: row.declared.explicit_history,
@@ -245,7 +241,7 @@ async fn score(inner: &Inner, submission_id: &str) -> Result<(), CoreError> {
     let outcome = match inner.replayer.replay(&row.split, &actions).await {
         Ok(report) => outcome_of(&report.metrics, &report.records)?,
         Err(e) => SubmissionOutcome::Rejected {
-            error: format!("the replay failed: {}", e.message),
+            error: CoreError::new(e.kind, format!("the replay failed: {}", e.message)),
         },
     };
     let (row, _) = inner
@@ -268,13 +264,13 @@ fn outcome_of(
 ) -> Result<SubmissionOutcome, CoreError> {
     if let Some(failed) = records.iter().find(|r| r.error.is_some()) {
         return Ok(SubmissionOutcome::Rejected {
-            error: format!(
+            error: CoreError::internal(format!(
                 "{} of {} episodes could not be replayed; the first, {}: {}",
                 metrics.errors,
                 records.len(),
                 failed.episode_id,
                 failed.error.as_deref().unwrap_or_default()
-            ),
+            )),
         });
     }
     Ok(SubmissionOutcome::Scored {

@@ -9,6 +9,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
+use tpmddn_api::spawn_api_on_loopback;
 use tpmddn_bench::agents::{Agent, OracleAgent, RandomAgent};
 use tpmddn_bench::episode::{Dataset, Episode, Split};
 use tpmddn_bench::eval::{EvalReport, EvalSettings, Evaluator};
@@ -20,7 +21,6 @@ use tpmddn_leaderboard::grpc::leaderboard_router;
 use tpmddn_leaderboard::rest::rest_router;
 use tpmddn_leaderboard::{LeaderboardService, Replayer};
 use tpmddn_memory::SqlMemoryBank;
-use tpmddn_orchestrator::api::rest::spawn_api_on_loopback;
 use tpmddn_proto::convert::action_to_wire;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::leaderboard_client::LeaderboardClient;
@@ -704,12 +704,14 @@ async fn submissions_left_pending_or_scoring_are_scored_after_a_restart() {
     let dir = tempfile::tempdir().unwrap();
     let url = format!("sqlite://{}", dir.path().join("restart.db").display());
 
-    // A previous process stored two submissions and died: one pending, one mid-scoring.
+    // A previous process stored three submissions and died: one pending, one mid-scoring, and
+    // one pending on a split the next start's dataset does not have.
     {
         let store = SqlMemoryBank::connect(&url).await.unwrap();
-        for (id, state) in [
-            ("sub-pending", SubmissionState::Pending),
-            ("sub-scoring", SubmissionState::Scoring),
+        for (id, state, split) in [
+            ("sub-pending", SubmissionState::Pending, "val"),
+            ("sub-scoring", SubmissionState::Scoring, "val"),
+            ("sub-gone", SubmissionState::Pending, "test"),
         ] {
             store
                 .create_submission(NewSubmission {
@@ -717,7 +719,7 @@ async fn submissions_left_pending_or_scoring_are_scored_after_a_restart() {
                     request: SubmissionRequest {
                         participant: "p".into(),
                         method: id.into(),
-                        split: "val".into(),
+                        split: split.into(),
                         episodes: actions_of(&oracle),
                         ..Default::default()
                     },
@@ -729,7 +731,8 @@ async fn submissions_left_pending_or_scoring_are_scored_after_a_restart() {
         store.close().await;
     }
 
-    // The service starts on the same file and scores both.
+    // The service starts on the same file and scores the two on val; the third is rejected
+    // as NotFound, the kind kept with the message.
     let store = Arc::new(SqlMemoryBank::connect(&url).await.unwrap());
     let service = LeaderboardService::start(store, replayer(&engine, 1).await)
         .await
@@ -743,6 +746,11 @@ async fn submissions_left_pending_or_scoring_are_scored_after_a_restart() {
             (oracle.metrics.sr, oracle.metrics.isr, oracle.metrics.ispl)
         );
     }
+    let gone = wait_for(&service, "sub-gone").await;
+    assert_eq!(gone.state, SubmissionState::Rejected);
+    let error = gone.error.unwrap();
+    assert_eq!(error.code, "NotFound");
+    assert!(error.message.contains("\"test\""), "{}", error.message);
     let board = service
         .leaderboard("val", Default::default(), 0, "")
         .await

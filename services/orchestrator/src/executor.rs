@@ -165,6 +165,13 @@ pub struct EpisodeRun {
     pub targets: Vec<TargetMemoryEntry>,
     /// Reasoner calls and tokens of the episode.
     pub usage: ReasonerUsage,
+    /// Wall time of the agent's slow-tempo rounds, seconds (0 for the reference agents).
+    #[serde(default)]
+    pub slow_tempo_s: f64,
+    /// Wall time of the agent choosing fast-tempo actions, seconds (0 for the reference
+    /// agents).
+    #[serde(default)]
+    pub fast_tempo_s: f64,
 }
 
 /// A progress event of one episode.

@@ -373,6 +373,8 @@ impl Executor {
             status_events: Vec::new(),
             targets: Vec::new(),
             usage: ReasonerUsage::default(),
+            slow_tempo_s: 0.0,
+            fast_tempo_s: 0.0,
         }
     }
 
@@ -410,6 +412,8 @@ impl Executor {
                         status_events: Vec::new(),
                         targets: Vec::new(),
                         usage: ReasonerUsage::default(),
+                        slow_tempo_s: 0.0,
+                        fast_tempo_s: 0.0,
                     },
                     stats: TempoStats::default(),
                 })
@@ -432,6 +436,8 @@ impl Executor {
                         status_events: agent.judgements().to_vec(),
                         targets: agent.targets().to_vec(),
                         usage: agent.usage().clone(),
+                        slow_tempo_s: agent.stats().slow_s,
+                        fast_tempo_s: agent.stats().fast_s,
                     },
                     stats: agent.stats().clone(),
                 })

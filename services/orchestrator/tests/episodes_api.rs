@@ -11,6 +11,7 @@ use std::time::Duration;
 
 use async_trait::async_trait;
 use tokio::sync::mpsc::UnboundedSender;
+use tpmddn_api::spawn_api_on_loopback;
 use tpmddn_bench::record::{EpisodeRecord, StopReason, SubtaskResult};
 use tpmddn_core::decision::{ReasonerUsage, Subtask};
 use tpmddn_core::runs::RunStore;
@@ -18,7 +19,7 @@ use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
-use tpmddn_orchestrator::api::rest::{rest_router, spawn_api_on_loopback};
+use tpmddn_orchestrator::api::rest::rest_router;
 use tpmddn_orchestrator::executor::{
     Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
     StatusJudgement, StepRecord, Tempo, TopDownPicture,
@@ -237,6 +238,8 @@ impl RunExecutor for TestDoubleExecutor {
                 completion_tokens: 5,
                 ..Default::default()
             },
+            slow_tempo_s: 0.25,
+            fast_tempo_s: 0.0,
         })
     }
 
@@ -476,6 +479,9 @@ async fn grpc_submit_watch_get_list_trajectory_and_top_down() {
     assert_eq!(m.stl, Some(3.0));
     assert_eq!(m.usage.unwrap().calls, 12);
     assert_eq!(got.episodes[0].stop_reason, pb::StopReason::AllDone as i32);
+    // The tempo times reach the wire (the fake executor spends 0.25 s in slow tempo).
+    assert_eq!(got.episodes[0].slow_tempo_s, 0.25);
+    assert_eq!(got.episodes[0].fast_tempo_s, 0.0);
 
     // Idempotent submit: the same key gives the same run.
     let again = client
@@ -753,6 +759,7 @@ async fn rest_submit_events_get_list_trajectory_top_down_and_errors() {
     assert_eq!(got["episodes"].as_array().unwrap().len(), 3);
     assert_eq!(got["episodes"][1]["episode_id"], "ep-1");
     assert_eq!(got["episodes"][1]["usage"]["calls"], 2);
+    assert_eq!(got["episodes"][1]["slow_tempo_s"], 0.25);
     assert_eq!(got["metrics"]["episodes"], 3);
     assert_eq!(got["metrics"]["usage"]["calls"], 6);
 

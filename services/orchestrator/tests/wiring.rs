@@ -732,11 +732,10 @@ async fn bad_house_json_is_refused_over_the_api() {
     assert!(e.message().contains("goals[1]"), "{}", e.message());
 
     // REST: 400 with the same message.
-    let rest = tpmddn_orchestrator::api::rest::spawn_rest_on_loopback(
-        tpmddn_orchestrator::api::rest::rest_router(manager),
-    )
-    .await
-    .expect("a loopback port");
+    let rest =
+        tpmddn_api::spawn_rest_on_loopback(tpmddn_orchestrator::api::rest::rest_router(manager))
+            .await
+            .expect("a loopback port");
     let body = serde_json::json!({
         "custom": {
             "instruction": "sit down somewhere soft",

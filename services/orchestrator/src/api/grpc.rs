@@ -10,7 +10,6 @@ use tonic::service::Routes;
 use tonic::transport::server::Router;
 use tonic::{Request, Response, Status};
 use tonic_health::server::HealthReporter;
-use tpmddn_bench::record::StopReason;
 use tpmddn_core::CoreError;
 use tpmddn_core::runs::RunState;
 use tpmddn_proto::convert::{action_to_wire, feedback_to_wire};
@@ -20,11 +19,13 @@ use tpmddn_proto::v1::episodes_server::{Episodes, EpisodesServer};
 use tpmddn_proto::{MAX_MESSAGE_BYTES, ServeError, server_status};
 use tracing::Instrument;
 
+pub use tpmddn_api::{metrics_to_wire, record_to_wire, timestamp};
+
 use super::manager::RunManager;
 use super::model::{
-    AgentSpecBody, CustomEpisodeBody, DatasetSelection, EpisodeRecordView, EpisodeScene,
-    GeneratedScene, HouseJson, IthorScene, MetricsView, PlannerBody, ReasonerBody, RunEvent,
-    RunEventKind, RunView, SceneSourceBody, SubmitRun, SubtaskGoal, TrajectoryView,
+    AgentSpecBody, CustomEpisodeBody, DatasetSelection, EpisodeScene, GeneratedScene, HouseJson,
+    IthorScene, PlannerBody, ReasonerBody, RunEvent, RunEventKind, RunView, SceneSourceBody,
+    SubmitRun, SubtaskGoal, TrajectoryView,
 };
 use crate::executor::{Capabilities, StatusJudgement, StepRecord, Tempo, TopDownPicture};
 
@@ -267,14 +268,6 @@ pub fn request_to_wire(r: &SubmitRun) -> pb::SubmitRunRequest {
     }
 }
 
-/// `ms` since the Unix epoch as a protobuf timestamp.
-pub fn timestamp(ms: i64) -> prost_types::Timestamp {
-    prost_types::Timestamp {
-        seconds: ms.div_euclid(1000),
-        nanos: (ms.rem_euclid(1000) * 1_000_000) as i32,
-    }
-}
-
 fn state_to_wire(s: RunState) -> pb::RunState {
     match s {
         RunState::Queued => pb::RunState::Queued,
@@ -282,70 +275,6 @@ fn state_to_wire(s: RunState) -> pb::RunState {
         RunState::Succeeded => pb::RunState::Succeeded,
         RunState::Failed => pb::RunState::Failed,
         RunState::Cancelled => pb::RunState::Cancelled,
-    }
-}
-
-/// The wire form of aggregate measures.
-pub fn metrics_to_wire(m: &MetricsView) -> pb::Metrics {
-    pb::Metrics {
-        episodes: m.metrics.episodes,
-        sr: m.metrics.sr,
-        isr: m.metrics.isr,
-        ispl: m.metrics.ispl,
-        stl: m.metrics.stl,
-        subtasks: m.metrics.subtasks,
-        subtasks_found: m.metrics.subtasks_found,
-        mean_episode_s: m.metrics.mean_episode_s,
-        usage: Some(m.usage.clone().into()),
-    }
-}
-
-fn stop_reason_to_wire(s: StopReason) -> pb::StopReason {
-    match s {
-        StopReason::AllDone => pb::StopReason::AllDone,
-        StopReason::MaxSteps => pb::StopReason::MaxSteps,
-        StopReason::GaveUp => pb::StopReason::GaveUp,
-        StopReason::Error => pb::StopReason::Error,
-    }
-}
-
-/// The wire form of an episode record.
-pub fn record_to_wire(v: &EpisodeRecordView) -> pb::EpisodeRecord {
-    let r = &v.record;
-    pb::EpisodeRecord {
-        episode_id: r.episode_id.clone(),
-        repeat: r.repeat,
-        house_id: r.house_id.clone(),
-        instruction: r.instruction.clone(),
-        stop_reason: stop_reason_to_wire(r.stop_reason) as i32,
-        success: r.success,
-        steps: r.steps,
-        path_length_m: r.path_length_m,
-        subtasks: r
-            .subtasks
-            .iter()
-            .map(|s| pb::SubtaskResult {
-                index: s.index,
-                text: s.text.clone(),
-                found: s.found,
-                found_step: s.found_step,
-                found_object: s.found_object.clone(),
-                shortest_path_m: s.shortest_path_m.unwrap_or(0.0),
-                path_length_m: s.path_length_m,
-                spl: s.spl,
-            })
-            .collect(),
-        isr: r.isr,
-        ispl: r.ispl,
-        wall_time_s: r.wall_time_s,
-        slow_tempo_s: 0.0,
-        fast_tempo_s: 0.0,
-        usage: Some(v.usage.clone().into()),
-        error: r.error.as_ref().map(|m| pb::ErrorDetail {
-            kind: "Internal".into(),
-            message: m.clone(),
-            field: String::new(),
-        }),
     }
 }
 

@@ -11,12 +11,13 @@
 //! abandoned and not stored).
 
 use std::collections::{HashMap, HashSet};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use tokio::sync::{Notify, broadcast, mpsc};
 use tokio::task::JoinHandle;
+use tpmddn_api::{fresh_id, rfc3339};
 use tpmddn_bench::record::{EpisodeRecord, StopReason};
 use tpmddn_core::decision::ReasonerUsage;
 use tpmddn_core::runs::{EpisodeResultRow, NewRun, RunRow, RunState, RunStore};
@@ -25,7 +26,7 @@ use tracing::Instrument;
 
 use super::model::{
     EpisodeRecordView, ErrorView, MetricsView, RunEvent, RunEventKind, RunList, RunView, SubmitRun,
-    rfc3339,
+    metrics_of,
 };
 use crate::executor::{
     Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, RunExecutor, RunSpec, TopDownPicture,
@@ -96,23 +97,6 @@ fn new_run_id() -> String {
     fresh_id("run")
 }
 
-/// A fresh id: `prefix`, `-` and 16 hex digits (the time, a per-process counter and the
-/// process id, hashed).
-pub fn fresh_id(prefix: &str) -> String {
-    use std::hash::{BuildHasher, Hasher};
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u128(
-        SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0),
-    );
-    h.write_u64(COUNTER.fetch_add(1, Ordering::Relaxed));
-    h.write_u32(std::process::id());
-    format!("{prefix}-{:016x}", h.finish())
-}
-
 /// The record of an episode that could not be run at all.
 fn failed_episode(
     spec: &RunSpec,
@@ -151,6 +135,8 @@ fn failed_episode(
         status_events: Vec::new(),
         targets: Vec::new(),
         usage: ReasonerUsage::default(),
+        slow_tempo_s: 0.0,
+        fast_tempo_s: 0.0,
     }
 }
 
@@ -446,14 +432,7 @@ fn view(row: &RunRow, episodes: Vec<EpisodeRecordView>) -> Result<RunView, CoreE
         created_at: rfc3339(row.created_ms),
         started_at: row.started_ms.map(rfc3339),
         finished_at: row.finished_ms.map(rfc3339),
-        error: row.error.as_ref().map(|m| ErrorView {
-            code: if row.state == RunState::Failed {
-                "Internal".to_string()
-            } else {
-                String::new()
-            },
-            message: m.clone(),
-        }),
+        error: row.error.as_ref().map(ErrorView::from),
         created_ms: row.created_ms,
         started_ms: row.started_ms,
         finished_ms: row.finished_ms,
@@ -511,7 +490,7 @@ async fn worker(inner: Arc<Inner>, mut rx: mpsc::UnboundedReceiver<String>) {
                 .set_run_state(
                     &run_id,
                     RunState::Failed,
-                    Some(&e.message),
+                    Some(&e),
                     &[RunState::Queued, RunState::Running],
                 )
                 .await;
@@ -593,7 +572,7 @@ async fn drive(inner: &Inner, run_id: &str) -> Result<(), CoreError> {
                 RunEventKind::EpisodeFinished(Box::new(EpisodeRecordView::from(&run))),
             );
             runs.push(run);
-            let metrics = MetricsView::from_runs(&runs);
+            let metrics = metrics_of(&runs);
             inner
                 .store
                 .set_run_summary(run_id, &encode("the run metrics", &metrics)?)

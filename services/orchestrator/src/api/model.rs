@@ -8,8 +8,8 @@
 //! metres; yaw in degrees about +y); rates in [0, 1]; times RFC 3339 (UTC).
 
 use serde::{Deserialize, Serialize};
-use tpmddn_bench::record::{EpisodeRecord, Metrics};
-use tpmddn_core::decision::{N_TOLERANCE, ReasonerUsage, Subtask};
+pub use tpmddn_api::{EpisodeRecordView, ErrorView, MetricsView};
+use tpmddn_core::decision::{N_TOLERANCE, Subtask};
 use tpmddn_core::memory::TargetMemoryEntry;
 use tpmddn_core::runs::RunState;
 use tpmddn_core::scene::SceneSource;
@@ -353,78 +353,19 @@ pub fn planner_to_wire(p: PlannerBody) -> pb::PlannerSettings {
     }
 }
 
-/// Aggregate measures with the reasoner cost summed over the episodes (`Metrics`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MetricsView {
-    /// The paper's measures (`tpmddn_bench::record::Metrics`).
-    #[serde(flatten)]
-    pub metrics: Metrics,
-    /// Reasoner cost summed over the episodes.
-    pub usage: ReasonerUsage,
+/// The measures over `runs`, with their reasoner cost summed.
+pub fn metrics_of<'a>(runs: impl IntoIterator<Item = &'a EpisodeRun>) -> MetricsView {
+    MetricsView::from_episodes(runs.into_iter().map(|r| (&r.record, &r.usage)))
 }
 
-impl MetricsView {
-    /// The measures over `runs`.
-    pub fn from_runs<'a>(runs: impl IntoIterator<Item = &'a EpisodeRun>) -> MetricsView {
-        let runs: Vec<&EpisodeRun> = runs.into_iter().collect();
-        let records: Vec<EpisodeRecord> = runs.iter().map(|r| r.record.clone()).collect();
-        let mut usage = ReasonerUsage::default();
-        for r in &runs {
-            let u = &r.usage;
-            if !u.backend.is_empty() {
-                usage.backend.clone_from(&u.backend);
-            }
-            if !u.model.is_empty() {
-                usage.model.clone_from(&u.model);
-            }
-            usage.calls += u.calls;
-            usage.failed_calls += u.failed_calls;
-            usage.prompt_tokens += u.prompt_tokens;
-            usage.completion_tokens += u.completion_tokens;
-            usage.latency_s += u.latency_s;
-            usage.fallback_used |= u.fallback_used;
-        }
-        MetricsView {
-            metrics: Metrics::from_records(&records),
-            usage,
-        }
-    }
-}
-
-/// One episode's record within a run (`EpisodeRecord`): the evaluator's record and the
-/// reasoner cost.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeRecordView {
-    /// The evaluator's record (`tpmddn_bench::record::EpisodeRecord`).
-    #[serde(flatten)]
-    pub record: EpisodeRecord,
-    /// Reasoner cost of the episode.
-    pub usage: ReasonerUsage,
-}
-
+/// An episode run's record as the API shows it.
 impl From<&EpisodeRun> for EpisodeRecordView {
     fn from(run: &EpisodeRun) -> Self {
         EpisodeRecordView {
             record: run.record.clone(),
             usage: run.usage.clone(),
-        }
-    }
-}
-
-/// An error as callers see it (`ErrorDetail`).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ErrorView {
-    /// The error kind (`InvalidArgument`, `NotFound`, ..., `Internal`).
-    pub code: String,
-    /// What went wrong.
-    pub message: String,
-}
-
-impl From<&CoreError> for ErrorView {
-    fn from(e: &CoreError) -> Self {
-        ErrorView {
-            code: e.kind.to_string(),
-            message: e.message.clone(),
+            slow_tempo_s: run.slow_tempo_s,
+            fast_tempo_s: run.fast_tempo_s,
         }
     }
 }
@@ -591,41 +532,9 @@ impl TrajectoryView {
     }
 }
 
-/// `ms` since the Unix epoch as RFC 3339 UTC with milliseconds (`2026-12-14T20:52:19.123Z`).
-pub fn rfc3339(ms: i64) -> String {
-    let secs = ms.div_euclid(1000);
-    let millis = ms.rem_euclid(1000);
-    let days = secs.div_euclid(86_400);
-    let tod = secs.rem_euclid(86_400);
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = if m <= 2 { y + 1 } else { y };
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}.{millis:03}Z",
-        tod / 3600,
-        (tod % 3600) / 60,
-        tod % 60
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn timestamps_are_rfc3339() {
-        assert_eq!(rfc3339(0), "1970-01-01T00:00:00.000Z");
-        assert_eq!(rfc3339(1_797_281_539_123), "2026-12-14T20:52:19.123Z");
-        assert_eq!(rfc3339(951_782_400_000), "2000-02-29T00:00:00.000Z");
-    }
 
     #[test]
     fn a_request_needs_exactly_one_episode_source_and_a_method() {

@@ -1,0 +1,22 @@
+//! What the TP-MDDN APIs share (the episodes API in `tpmddn-orchestrator`, the leaderboard in
+//! `tpmddn-leaderboard`), so that neither builds the other:
+//!
+//! * [`error`]: [`ErrorView`], the `{"code", "message"}` body of a failed request, and
+//!   [`ApiError`], a [`tpmddn_core::CoreError`] answered with the HTTP status of the core error
+//!   table ([`tpmddn_core::ErrorKind::mapping`]; gRPC uses the same table through
+//!   [`tpmddn_proto::server_status`]).
+//! * [`serve`]: serving an axum router, and serving REST and gRPC routers on loopback port 0.
+//! * [`ids`]: fresh ids and timestamps (RFC 3339 for JSON, protobuf `Timestamp` for gRPC).
+//! * [`views`]: aggregate measures and episode records with the reasoner's cost, and their
+//!   wire forms (`episodes.proto`'s `Metrics` and `EpisodeRecord`, which `leaderboard.proto`
+//!   imports).
+
+pub mod error;
+pub mod ids;
+pub mod serve;
+pub mod views;
+
+pub use error::{ApiError, ErrorView, no_such_route};
+pub use ids::{fresh_id, rfc3339, timestamp};
+pub use serve::{serve_rest, spawn_api_on_loopback, spawn_rest_on_loopback};
+pub use views::{EpisodeRecordView, MetricsView, metrics_to_wire, record_to_wire};
