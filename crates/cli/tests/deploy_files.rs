@@ -796,7 +796,6 @@ fn kubectl_kustomize_builds_both_when_kubectl_is_here() {
 
 #[test]
 fn every_command_is_a_serve_subcommand_with_its_flags_and_variables() {
-    let orchestrator = serve_help("orchestrator").is_some();
     let mut all_help = String::new();
     let mut containers = compose_containers();
     containers.extend(k8s_containers());
@@ -816,16 +815,10 @@ fn every_command_is_a_serve_subcommand_with_its_flags_and_variables() {
         );
         assert!(SERVICES.contains(&c.service.as_str()), "{}", c.origin);
         let Some(h) = serve_help(&c.service) else {
-            assert_eq!(
-                c.service, "orchestrator",
+            panic!(
                 "{}: `tpmddn serve {}` does not exist",
                 c.origin, c.service
             );
-            eprintln!(
-                "SKIPPED {}: `tpmddn serve orchestrator` does not exist yet",
-                c.origin
-            );
-            continue;
         };
         for flag in c.args.iter().filter(|a| a.starts_with("--")) {
             assert!(
@@ -871,12 +864,9 @@ fn every_command_is_a_serve_subcommand_with_its_flags_and_variables() {
             {
                 let key = key.as_str().unwrap();
                 assert!(
-                    all_help.contains(&format!("env: {key}")) || !orchestrator,
+                    all_help.contains(&format!("env: {key}")),
                     "the ConfigMap sets {key}, which no service reads"
                 );
-                if !all_help.contains(&format!("env: {key}")) {
-                    eprintln!("note: {key} is read by no service but possibly the orchestrator");
-                }
             }
         }
     }
@@ -1056,7 +1046,6 @@ fn run_all(containers: &[Container]) {
             )
         });
     eprintln!("memory bank: {}", tpmddn_memory::redact_url(&db_url));
-    let orchestrator = serve_help("orchestrator").is_some();
     let model = model_installed();
     let mut order: Vec<&Container> = Vec::new();
     let mut pending: Vec<&Container> = containers.iter().collect();
@@ -1076,21 +1065,22 @@ fn run_all(containers: &[Container]) {
             "a dependency cycle among {pending:?}"
         );
     }
+    assert!(
+        model || std::env::var_os("CI").is_none(),
+        "CI must install the embedded reasoner's model (`tpmddn models install`)"
+    );
     let mut started: BTreeMap<String, String> = BTreeMap::new();
+    let mut skipped: Vec<String> = Vec::new();
     let mut running = Vec::new();
     for c in order {
-        if c.service == "orchestrator" && !orchestrator {
-            eprintln!(
-                "SKIPPED {}: `tpmddn serve orchestrator` does not exist yet",
-                c.origin
-            );
-            continue;
-        }
-        if c.service == "decision" && !model {
+        // Without the model the decision service cannot start, nor anything that needs it.
+        let needs_skipped = c.upstreams().iter().any(|u| skipped.contains(u));
+        if (c.service == "decision" && !model) || needs_skipped {
             eprintln!(
                 "SKIPPED {}: the embedded reasoner's model is not installed (`tpmddn models install`)",
                 c.origin
             );
+            skipped.push(c.service.clone());
             continue;
         }
         let r = start(c, &db_url, &started, tmp.path());
