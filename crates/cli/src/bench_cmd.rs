@@ -14,7 +14,8 @@ use tpmddn_orchestrator::bench::{markdown, run_bench};
 use tpmddn_orchestrator::executor::{EpisodeRun, EpisodeSelection, RunSpec};
 use tpmddn_orchestrator::runner::Executor;
 use tpmddn_orchestrator::wiring::{
-    LocalConfig, local_reasoner_backends, local_segmenters, local_services, loopback_services,
+    LocalConfig, ORACLE_TYPES_BACKEND, dataset_type_oracle, local_reasoner_backends,
+    local_segmenters, local_services, loopback_services,
 };
 use tpmddn_orchestrator::{Method, RunExecutor};
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
@@ -67,6 +68,20 @@ pub struct BenchArgs {
     /// service served on its own loopback port, the agents using gRPC clients).
     #[arg(long, value_enum, default_value = "in-process")]
     wiring: Wiring,
+    /// The reasoner every method uses: `embedded` (the default; it never reads the dataset's
+    /// ground truth) or `oracle-types`, a diagnostic ablation: the embedded reasoner with the
+    /// split's ground-truth object types ranked first for each subtask. Reports name it.
+    #[arg(long, value_enum, default_value = "embedded")]
+    reasoner: ReasonerChoice,
+}
+
+/// Which reasoner backend the methods use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReasonerChoice {
+    /// The embedded reasoner (its own object knowledge).
+    Embedded,
+    /// The embedded reasoner with the dataset's ground-truth types ranked first (diagnostic).
+    OracleTypes,
 }
 
 /// How the agents reach the services.
@@ -93,6 +108,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let split = Split::load(&path, Catalogue::embedded().object_types())
         .with_context(|| format!("loading split {:?}", args.split))?;
     let dataset = Arc::new(Dataset::new([split]));
+    let type_oracle = (args.reasoner == ReasonerChoice::OracleTypes)
+        .then(|| Arc::new(dataset_type_oracle(&dataset)));
     let out = args
         .out
         .clone()
@@ -135,6 +152,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             database_url: database_url.clone(),
             model_dir,
             noise_seed: args.seed,
+            type_oracle,
         };
         let engine = Arc::new(SimulatorEngine::default());
         let in_process: Arc<dyn tpmddn_core::ports::Simulator> = engine.clone();
@@ -146,7 +164,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         let run_prefix = format!("bench-{}/", std::process::id());
         let executor = Arc::new(
             Executor::new(dataset, simulator, engine, services, run_prefix)
-                .with_options(local_reasoner_backends(), local_segmenters()),
+                .with_options(local_reasoner_backends(&config), local_segmenters()),
         );
         let mut spec = RunSpec::split(args.split.clone(), Method::Awm);
         spec.selection = EpisodeSelection::Dataset {
@@ -157,6 +175,9 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         spec.repeats = args.repeats.max(1);
         spec.seed = args.seed;
         spec.max_steps = args.max_steps;
+        if args.reasoner == ReasonerChoice::OracleTypes {
+            spec.reasoner_backend = ORACLE_TYPES_BACKEND.to_string();
+        }
         let total = executor.resolve(&spec).await?.len() as u64 * u64::from(spec.repeats);
         let bar = ProgressBar::new(total * methods.len() as u64);
         bar.set_style(ProgressStyle::with_template(

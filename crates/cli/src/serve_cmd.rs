@@ -258,7 +258,7 @@ async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
                 .unwrap_or_else(tpmddn_decision::default_model_dir);
             crate::reason_cmd::ensure_model(&dir)?;
             let bank = bank.clone();
-            tokio::task::spawn_blocking(move || local_reasoner(bank, dir)).await??
+            tokio::task::spawn_blocking(move || local_reasoner(bank, dir, None)).await??
         }
     };
     let (planner, policy): (

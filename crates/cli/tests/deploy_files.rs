@@ -815,10 +815,7 @@ fn every_command_is_a_serve_subcommand_with_its_flags_and_variables() {
         );
         assert!(SERVICES.contains(&c.service.as_str()), "{}", c.origin);
         let Some(h) = serve_help(&c.service) else {
-            panic!(
-                "{}: `tpmddn serve {}` does not exist",
-                c.origin, c.service
-            );
+            panic!("{}: `tpmddn serve {}` does not exist", c.origin, c.service);
         };
         for flag in c.args.iter().filter(|a| a.starts_with("--")) {
             assert!(

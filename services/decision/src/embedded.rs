@@ -40,6 +40,7 @@ use crate::knowledge::{
     combine_scores, ranked,
 };
 use crate::model::ModelFiles;
+use crate::oracle::TypeOracle;
 use crate::roles::{prepare_locate, prepare_status};
 use crate::schema::{MAX_SUBTASKS, explore_point};
 use crate::store::now_ms;
@@ -112,9 +113,11 @@ impl Default for EmbeddedConfig {
 }
 
 struct Inner {
-    embedder: SentenceEmbedder,
-    index: KnowledgeIndex,
+    embedder: Arc<SentenceEmbedder>,
+    index: Arc<KnowledgeIndex>,
     config: EmbeddedConfig,
+    /// Labels that override the ranking (diagnostic ablations only; `None` by default).
+    oracle: Option<Arc<TypeOracle>>,
     memo: Mutex<HashMap<String, Arc<Vec<TypeScore>>>>,
 }
 
@@ -186,13 +189,31 @@ impl EmbeddedBackend {
                 .with_weights(config.weights);
         Ok(EmbeddedBackend {
             inner: Arc::new(Inner {
-                embedder,
-                index,
+                embedder: Arc::new(embedder),
+                index: Arc::new(index),
                 config,
+                oracle: None,
                 memo: Mutex::new(HashMap::new()),
             }),
             log,
         })
+    }
+
+    /// This backend (sharing its model and knowledge) with `oracle`'s labels overriding the
+    /// ranking: a text's labelled types rank first ([`TypeOracle::promote`]) in BreakLLM's
+    /// candidates, LocateLLM's fit and StatusMLLM's check alike. For a diagnostic ablation
+    /// that reads the labels' ground truth, never for a result.
+    pub fn with_type_oracle(&self, oracle: Arc<TypeOracle>) -> Self {
+        EmbeddedBackend {
+            inner: Arc::new(Inner {
+                embedder: Arc::clone(&self.inner.embedder),
+                index: Arc::clone(&self.inner.index),
+                config: self.inner.config.clone(),
+                oracle: Some(oracle),
+                memo: Mutex::new(HashMap::new()),
+            }),
+            log: Arc::clone(&self.log),
+        }
     }
 
     /// The sentence embedder.
@@ -327,7 +348,11 @@ impl Inner {
         let embeddings = self.embedder.embed(&texts)?;
         let scores: Vec<Vec<f32>> = embeddings.iter().map(|e| self.index.scores(e)).collect();
         let combined = combine_scores(&scores[0], &scores[1], &scores[2..], self.config.query);
-        let ranked = Arc::new(ranked(self.index.types(), &combined));
+        let mut ranked = ranked(self.index.types(), &combined);
+        if let Some(oracle) = &self.oracle {
+            ranked = oracle.promote(text, &ranked);
+        }
+        let ranked = Arc::new(ranked);
         if let Ok(mut memo) = self.memo.lock() {
             if memo.len() >= RANK_MEMO {
                 memo.clear();

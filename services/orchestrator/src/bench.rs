@@ -51,6 +51,9 @@ pub struct MethodReport {
     pub total_s: f64,
 }
 
+/// The reasoner backend of a run that names none.
+const DEFAULT_REASONER: &str = tpmddn_decision::embedded::BACKEND_NAME;
+
 /// A finished benchmark.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BenchReport {
@@ -60,6 +63,9 @@ pub struct BenchReport {
     pub episodes: u32,
     /// Episodes run at once.
     pub concurrency: usize,
+    /// The reasoner backend every row used (`embedded` unless a run names another; rows of
+    /// another backend are named `METHOD+BACKEND`).
+    pub reasoner: String,
     /// The rows, in the order run.
     pub methods: Vec<MethodReport>,
 }
@@ -89,6 +95,11 @@ pub async fn run_bench(
         crate::executor::EpisodeSelection::Dataset { split, .. } => split.clone(),
         crate::executor::EpisodeSelection::Custom(_) => "custom".into(),
     };
+    let reasoner = if spec.reasoner_backend.is_empty() {
+        DEFAULT_REASONER.to_string()
+    } else {
+        spec.reasoner_backend.clone()
+    };
     let mut rows = Vec::new();
     for s in specs {
         let started = Instant::now();
@@ -98,12 +109,17 @@ pub async fn run_bench(
         for o in &outcomes {
             keep(s.method, &o.run);
         }
-        rows.push(method_report(s.method, &outcomes, total_s));
+        let mut row = method_report(s.method, &outcomes, total_s);
+        if reasoner != DEFAULT_REASONER {
+            row.name = format!("{}+{reasoner}", row.name);
+        }
+        rows.push(row);
     }
     Ok(BenchReport {
         split,
         episodes: ids.len() as u32,
         concurrency,
+        reasoner,
         methods: rows,
     })
 }
@@ -249,5 +265,15 @@ pub fn markdown(report: &BenchReport) -> String {
          scene's ground truth and is a reference, not an agent. {} episodes ran at once.",
         report.concurrency
     );
+    if report.reasoner != DEFAULT_REASONER {
+        let _ = writeln!(
+            s,
+            "\n**Reasoner `{}`, not the embedded default.** `oracle-types` is the embedded \
+             reasoner with the dataset's ground-truth object types ranked first for each \
+             subtask: a diagnostic of how far the agents get when the reasoner knows which types \
+             satisfy each demand. It reads the ground truth, so these rows are not results.",
+            report.reasoner
+        );
+    }
     s
 }

@@ -91,6 +91,7 @@ async fn memory_db_services(dir: &tempfile::TempDir, model_dir: PathBuf) -> Serv
         database_url: sqlite_url(dir, "memory.db"),
         model_dir,
         noise_seed: 0,
+        type_oracle: None,
     })
     .await
     .expect("services start")
@@ -222,6 +223,7 @@ async fn grpc_wiring_gives_the_in_process_results() {
         database_url: sqlite_url(&dir, "local.db"),
         model_dir: model_dir.clone(),
         noise_seed: 0,
+        type_oracle: None,
     })
     .await
     .expect("services start");
@@ -236,7 +238,8 @@ async fn grpc_wiring_gives_the_in_process_results() {
     let map_addr = serve(mapping_router(mapper).await.expect("mapping router").0).await;
     let decision_bank: Arc<dyn MemoryBank> =
         Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
-    let decision = local_reasoner(decision_bank, model_dir).expect("the embedded reasoner loads");
+    let decision =
+        local_reasoner(decision_bank, model_dir, None).expect("the embedded reasoner loads");
     let dec_addr = serve(decision_router(decision).await.expect("decision router").0).await;
     let plan_addr = serve(
         planner_router(
