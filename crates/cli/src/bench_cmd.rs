@@ -45,7 +45,9 @@ pub struct BenchArgs {
     /// Step budget Len_max overriding the episodes' own (50; 150 for test-long).
     #[arg(long)]
     max_steps: Option<u32>,
-    /// Episodes run at once (default: the machine's cores).
+    /// Episodes run at once, and the async runtime's worker threads (default: twice the
+    /// machine's cores, since an episode often waits on the memory bank's SQLite thread or,
+    /// over gRPC, on the transport).
     #[arg(long)]
     concurrency: Option<usize>,
     /// The memory bank; default a fresh SQLite file `<out>/memory.db`.
@@ -140,7 +142,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         crate::reason_cmd::ensure_model(&model_dir)?;
     }
     let concurrency = args.concurrency.unwrap_or_else(|| {
-        std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get)
+        2 * std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get)
     });
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(concurrency.max(1))

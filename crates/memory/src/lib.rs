@@ -172,6 +172,19 @@ impl SqlMemoryBank {
                 Some(Duration::from_secs(1800))
             })
             .acquire_timeout(Duration::from_secs(10))
+            .after_connect(move |conn, _meta| {
+                Box::pin(async move {
+                    if !in_memory {
+                        // In WAL mode NORMAL loses no commit when the process dies (only on
+                        // power loss, and then the file stays consistent) and saves an fsync
+                        // on every commit, several a slow-tempo round.
+                        sqlx::query("PRAGMA synchronous = NORMAL")
+                            .execute(&mut *conn)
+                            .await?;
+                    }
+                    Ok(())
+                })
+            })
             .connect(&sqlite_url)
             .await
             .map_err(|source| MemoryError::Connect {
@@ -1192,6 +1205,29 @@ impl ReasonerMemory for SqlMemoryBank {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[tokio::test]
+    async fn a_sqlite_file_bank_commits_in_wal_mode_without_an_fsync_each() {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("memory.db").display());
+        let bank = SqlMemoryBank::connect(&url).await.unwrap();
+        // Every pooled connection, not only the first: hold two at once.
+        let mut a = bank.pool.acquire().await.unwrap();
+        let mut b = bank.pool.acquire().await.unwrap();
+        for conn in [&mut a, &mut b] {
+            let (mode,): (String,) = sqlx::query_as("PRAGMA journal_mode")
+                .fetch_one(&mut **conn)
+                .await
+                .unwrap();
+            assert_eq!(mode, "wal");
+            // 1 is NORMAL (2 would be FULL, an fsync on every commit).
+            let (sync,): (i64,) = sqlx::query_as("PRAGMA synchronous")
+                .fetch_one(&mut **conn)
+                .await
+                .unwrap();
+            assert_eq!(sync, 1);
+        }
+    }
 
     #[test]
     fn urls_pick_the_backend() {
