@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use tpmddn_bench::record::{EpisodeRecord, Metrics, StopReason};
+use tpmddn_core::ErrorKind;
 use tpmddn_core::decision::ReasonerUsage;
 use tpmddn_proto::v1 as pb;
 
@@ -91,7 +92,7 @@ fn stop_reason_to_wire(s: StopReason) -> pb::StopReason {
 }
 
 /// The wire form of an episode record. An episode that could not be run carries its cause
-/// as an `Internal` error (the record keeps only the message).
+/// with its kind (`Internal` for a record written before kinds were kept).
 pub fn record_to_wire(v: &EpisodeRecordView) -> pb::EpisodeRecord {
     let r = &v.record;
     pb::EpisodeRecord {
@@ -124,7 +125,7 @@ pub fn record_to_wire(v: &EpisodeRecordView) -> pb::EpisodeRecord {
         fast_tempo_s: v.fast_tempo_s,
         usage: Some(v.usage.clone().into()),
         error: r.error.as_ref().map(|m| pb::ErrorDetail {
-            kind: "Internal".into(),
+            kind: r.error_kind.unwrap_or(ErrorKind::Internal).to_string(),
             message: m.clone(),
             field: String::new(),
         }),

@@ -57,6 +57,16 @@ pub enum BenchError {
 }
 
 impl BenchError {
+    /// The kind of failure: a port's own kind, `InvalidArgument` for a bad setting, `Internal`
+    /// otherwise.
+    pub fn kind(&self) -> tpmddn_core::ErrorKind {
+        match self {
+            BenchError::Simulator(e) => e.kind,
+            BenchError::Settings(_) => tpmddn_core::ErrorKind::InvalidArgument,
+            _ => tpmddn_core::ErrorKind::Internal,
+        }
+    }
+
     /// A [`BenchError::Line`] error.
     pub fn line(path: impl Into<String>, line: usize, message: impl Into<String>) -> Self {
         BenchError::Line {

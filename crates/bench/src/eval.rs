@@ -259,6 +259,7 @@ impl Evaluator {
             Err(e) => {
                 record.stop_reason = StopReason::Error;
                 record.error = Some(e.to_string());
+                record.error_kind = Some(e.kind());
             }
         }
         Ok(record)
@@ -303,5 +304,6 @@ fn error_record(
         repeat,
         settings.step_budget(ep),
         e.to_string(),
+        e.kind(),
     )
 }

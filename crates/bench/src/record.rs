@@ -3,7 +3,7 @@
 //! rates are fractions in [0, 1] (reports print percentages), lengths metres, STL steps.
 
 use serde::{Deserialize, Serialize};
-use tpmddn_core::{Action, AgentPose};
+use tpmddn_core::{Action, AgentPose, ErrorKind};
 
 use crate::episode::Episode;
 use crate::measures::{
@@ -89,6 +89,10 @@ pub struct EpisodeRecord {
     pub actions: Vec<Action>,
     /// The error that ended it, for [`StopReason::Error`].
     pub error: Option<String>,
+    /// That error's kind (`Unavailable` for a service that died...); absent in records
+    /// written before kinds were kept, which read as `Internal`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error_kind: Option<ErrorKind>,
 }
 
 impl EpisodeRecord {
@@ -123,6 +127,7 @@ impl EpisodeRecord {
             start_pose: episode.map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
             actions: Vec::new(),
             error: None,
+            error_kind: None,
         }
     }
 
@@ -136,10 +141,12 @@ impl EpisodeRecord {
         repeat: u32,
         max_steps: u32,
         error: String,
+        error_kind: ErrorKind,
     ) -> Self {
         EpisodeRecord {
             stop_reason: StopReason::Error,
             error: Some(error),
+            error_kind: Some(error_kind),
             ..Self::unscored(episode_id, episode, agent, repeat, max_steps)
         }
     }

@@ -327,6 +327,7 @@ fn record(success: bool, steps: u32, found: &[bool], ispl: f64, error: bool) -> 
         start_pose: AgentPose::new(0.0, 0.0, 0.0),
         actions: Vec::new(),
         error: error.then(|| "boom".to_string()),
+        error_kind: error.then_some(tpmddn_core::ErrorKind::Internal),
     }
 }
 

@@ -2,8 +2,9 @@
 
 use std::fmt;
 
-/// What kind of failure an operation met; decides the gRPC code and the HTTP status.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// What kind of failure an operation met; decides the gRPC code and the HTTP status. Its
+/// serde form is its name (`"NotFound"`), as `Display` prints it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum ErrorKind {
     /// The request itself is wrong (bad action, bad pose, malformed house).
     InvalidArgument,

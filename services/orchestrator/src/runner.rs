@@ -367,6 +367,7 @@ impl Executor {
                     .or(episode.as_ref().map(|e| e.max_steps))
                     .unwrap_or(DEFAULT_MAX_STEPS),
                 error.to_string(),
+                error.kind,
             ),
             subtasks: Vec::new(),
             steps: Vec::new(),
@@ -524,8 +525,7 @@ fn random_start(grid: &tpmddn_simulator::nav::NavGrid, seed: u64) -> Option<Agen
 fn bench_error(e: BenchError) -> CoreError {
     match e {
         BenchError::Simulator(e) => e,
-        BenchError::Settings(m) => CoreError::invalid_argument(m),
-        other => CoreError::internal(other.to_string()),
+        other => CoreError::new(other.kind(), other.to_string()),
     }
 }
 

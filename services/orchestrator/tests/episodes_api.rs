@@ -94,6 +94,7 @@ impl TestDoubleExecutor {
             start_pose: AgentPose::new(1.0, 2.0, 90.0),
             actions: vec![Action::MoveAhead, Action::MoveAhead, Action::Done],
             error: None,
+            error_kind: None,
         }
     }
 }
@@ -1055,6 +1056,8 @@ async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_goes_on() {
     assert_eq!(failed.stop_reason, pb::StopReason::Error as i32);
     let cause = &failed.error.as_ref().unwrap().message;
     assert!(cause.contains("simulator is down"), "{cause}");
+    // The cause keeps its kind on the wire: the service was unavailable, not the server broken.
+    assert_eq!(failed.error.as_ref().unwrap().kind, "Unavailable");
     let m = got.metrics.unwrap();
     assert_eq!(m.episodes, 2, "the failed episode is not scored");
 }

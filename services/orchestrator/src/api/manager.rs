@@ -129,6 +129,7 @@ fn failed_episode(
             start_pose: AgentPose::new(0.0, 0.0, 0.0),
             actions: Vec::new(),
             error: Some(format!("{}: {}", error.kind, error.message)),
+            error_kind: Some(error.kind),
         },
         subtasks: Vec::new(),
         steps: Vec::new(),
