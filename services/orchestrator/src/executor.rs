@@ -174,6 +174,23 @@ pub struct EpisodeRun {
     pub fast_tempo_s: f64,
 }
 
+impl EpisodeRun {
+    /// The run of an episode that could not be run at all: only `record` (see
+    /// [`EpisodeRecord::failed`]), no subtasks, steps, judgements, targets or usage.
+    pub fn failed(record: EpisodeRecord) -> Self {
+        EpisodeRun {
+            record,
+            subtasks: Vec::new(),
+            steps: Vec::new(),
+            status_events: Vec::new(),
+            targets: Vec::new(),
+            usage: ReasonerUsage::default(),
+            slow_tempo_s: 0.0,
+            fast_tempo_s: 0.0,
+        }
+    }
+}
+
 /// A progress event of one episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum EpisodeEvent {

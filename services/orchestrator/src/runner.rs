@@ -357,26 +357,17 @@ impl Executor {
         error: &CoreError,
     ) -> EpisodeRun {
         let episode = self.episode(spec, episode_id).ok();
-        EpisodeRun {
-            record: EpisodeRecord::failed(
-                episode_id,
-                episode.as_ref(),
-                spec.method.name(),
-                repeat,
-                spec.max_steps
-                    .or(episode.as_ref().map(|e| e.max_steps))
-                    .unwrap_or(DEFAULT_MAX_STEPS),
-                error.to_string(),
-                error.kind,
-            ),
-            subtasks: Vec::new(),
-            steps: Vec::new(),
-            status_events: Vec::new(),
-            targets: Vec::new(),
-            usage: ReasonerUsage::default(),
-            slow_tempo_s: 0.0,
-            fast_tempo_s: 0.0,
-        }
+        EpisodeRun::failed(EpisodeRecord::failed(
+            episode_id,
+            episode.as_ref(),
+            spec.method.name(),
+            repeat,
+            spec.max_steps
+                .or(episode.as_ref().map(|e| e.max_steps))
+                .unwrap_or(DEFAULT_MAX_STEPS),
+            error.to_string(),
+            error.kind,
+        ))
     }
 
     /// Runs one episode of `spec` and returns the outcome with the tempo counters.

@@ -18,10 +18,9 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use tokio::sync::{Notify, broadcast, mpsc};
 use tokio::task::JoinHandle;
 use tpmddn_api::{fresh_id, rfc3339};
-use tpmddn_bench::record::{EpisodeRecord, StopReason};
-use tpmddn_core::decision::ReasonerUsage;
+use tpmddn_bench::record::EpisodeRecord;
+use tpmddn_core::CoreError;
 use tpmddn_core::runs::{EpisodeResultRow, NewRun, RunRow, RunState, RunStore};
-use tpmddn_core::{AgentPose, CoreError};
 use tracing::Instrument;
 
 use super::model::{
@@ -109,36 +108,18 @@ fn failed_episode(
         EpisodeSelection::Custom(c) => c.instruction.clone(),
         EpisodeSelection::Dataset { .. } => String::new(),
     };
-    EpisodeRun {
-        record: EpisodeRecord {
-            episode_id: episode_id.to_string(),
-            repeat,
-            agent: spec.method.name().to_string(),
-            house_id: String::new(),
-            instruction,
-            stop_reason: StopReason::Error,
-            success: false,
-            steps: 0,
-            max_steps: spec.max_steps.unwrap_or(0),
-            panoramas: 0,
-            path_length_m: 0.0,
-            subtasks: Vec::new(),
-            isr: 0.0,
-            ispl: 0.0,
-            wall_time_s: wall_s,
-            start_pose: AgentPose::new(0.0, 0.0, 0.0),
-            actions: Vec::new(),
-            error: Some(format!("{}: {}", error.kind, error.message)),
-            error_kind: Some(error.kind),
-        },
-        subtasks: Vec::new(),
-        steps: Vec::new(),
-        status_events: Vec::new(),
-        targets: Vec::new(),
-        usage: ReasonerUsage::default(),
-        slow_tempo_s: 0.0,
-        fast_tempo_s: 0.0,
-    }
+    let mut record = EpisodeRecord::failed(
+        episode_id,
+        None,
+        spec.method.name(),
+        repeat,
+        spec.max_steps.unwrap_or(0),
+        error.message.clone(),
+        error.kind,
+    );
+    record.instruction = instruction;
+    record.wall_time_s = wall_s;
+    EpisodeRun::failed(record)
 }
 
 impl RunManager {
