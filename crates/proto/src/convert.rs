@@ -350,12 +350,14 @@ pub fn u32_from_le_bytes(bytes: &[u8]) -> Vec<u32> {
 }
 
 impl From<&Frame> for pb::Frame {
-    /// The wire frame, without cloning `frame`; `rgb` and `instance` go run-length coded
-    /// (`rgb_runs`, `instance_runs`) when that is smaller, raw otherwise.
+    /// The wire frame, without cloning `frame`; `rgb`, `depth_m` and `instance` go run-length
+    /// coded (`rgb_runs`, `depth_runs`, `instance_runs`) when that is smaller, raw otherwise.
     fn from(frame: &Frame) -> Self {
-        let depth_m = Bytes::from(f32_to_le_bytes(&frame.depth_m));
-        let (mut wire, raw_rgb) = wire_frame_but_raw_rgb(frame, depth_m);
-        if raw_rgb {
+        let (mut wire, raw) = wire_frame_but_raw_buffers(frame);
+        if raw.depth {
+            wire.depth_m = Bytes::from(f32_to_le_bytes(&frame.depth_m));
+        }
+        if raw.rgb {
             wire.rgb = Bytes::copy_from_slice(&frame.rgb);
         }
         wire
@@ -363,16 +365,18 @@ impl From<&Frame> for pb::Frame {
 }
 
 impl From<Frame> for pb::Frame {
-    /// As `From<&Frame>`; a raw `rgb` buffer and, on a little-endian machine, the depth buffer
-    /// move into the message instead of being copied.
-    fn from(mut frame: Frame) -> Self {
-        let depth_m = if cfg!(target_endian = "little") {
-            Bytes::from_owner(LeBytes(std::mem::take(&mut frame.depth_m)))
-        } else {
-            Bytes::from(f32_to_le_bytes(&frame.depth_m))
-        };
-        let (mut wire, raw_rgb) = wire_frame_but_raw_rgb(&frame, depth_m);
-        if raw_rgb {
+    /// As `From<&Frame>`; a raw `rgb` buffer and, on a little-endian machine, a raw depth
+    /// buffer move into the message instead of being copied.
+    fn from(frame: Frame) -> Self {
+        let (mut wire, raw) = wire_frame_but_raw_buffers(&frame);
+        if raw.depth {
+            wire.depth_m = if cfg!(target_endian = "little") {
+                Bytes::from_owner(LeBytes(frame.depth_m))
+            } else {
+                Bytes::from(f32_to_le_bytes(&frame.depth_m))
+            };
+        }
+        if raw.rgb {
             wire.rgb = Bytes::from(frame.rgb);
         }
         wire
@@ -389,22 +393,32 @@ impl<T: bytemuck::Pod> AsRef<[u8]> for LeBytes<T> {
     }
 }
 
-/// The wire frame of `frame` with `depth_m` (its depth's little-endian bytes) and every other
-/// field set but a raw `rgb` buffer, and whether `rgb` has to be sent raw (its runs would not
-/// be smaller).
-fn wire_frame_but_raw_rgb(frame: &Frame, depth_m: Bytes) -> (pb::Frame, bool) {
+/// Which of a frame's buffers have to go raw because their runs would not be smaller.
+struct RawBuffers {
+    rgb: bool,
+    depth: bool,
+}
+
+/// The wire frame of `frame` with every field set but the raw `rgb` and `depth_m` buffers,
+/// and which of the two have to be sent raw (their runs would not be smaller).
+fn wire_frame_but_raw_buffers(frame: &Frame) -> (pb::Frame, RawBuffers) {
     let (instance, instance_runs) = match runs::encode_instance_runs(&frame.instance) {
         Some(r) => (Bytes::new(), Bytes::from(r)),
         None => (Bytes::from(u32_to_le_bytes(&frame.instance)), Bytes::new()),
     };
+    let depth_runs = runs::encode_depth_runs(&frame.depth_m);
     let rgb_runs = runs::encode_rgb_runs(&frame.rgb);
-    let raw_rgb = rgb_runs.is_none();
+    let raw = RawBuffers {
+        rgb: rgb_runs.is_none(),
+        depth: depth_runs.is_none(),
+    };
     let wire = pb::Frame {
         width: frame.width,
         height: frame.height,
         rgb: Bytes::new(),
         rgb_runs: rgb_runs.map(Bytes::from).unwrap_or_default(),
-        depth_m,
+        depth_m: Bytes::new(),
+        depth_runs: depth_runs.map(Bytes::from).unwrap_or_default(),
         instance,
         instance_runs,
         instance_types: frame.instance_types.clone(),
@@ -412,7 +426,7 @@ fn wire_frame_but_raw_rgb(frame: &Frame, depth_m: Bytes) -> (pb::Frame, bool) {
         world_from_camera: matrix_from_isometry(&frame.world_from_camera),
         agent_pose: Some(frame.agent_pose.into()),
     };
-    (wire, raw_rgb)
+    (wire, raw)
 }
 
 impl TryFrom<pb::Frame> for Frame {
@@ -509,7 +523,6 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
             format!("shape {width}x{height} is empty (width and height must be > 0)"),
         ));
     }
-    let pixels = u64::from(width) * u64::from(height);
     let shape = Shape {
         width,
         height,
@@ -526,13 +539,16 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         Vec::from,
         runs::decode_rgb_runs,
     )?;
-    check_len(
-        &path(field, "depth_m"),
-        frame.depth_m.len(),
-        pixels,
-        4,
-        width,
-        height,
+    let depth_m = shape.decode(
+        PixelBuffer {
+            raw: frame.depth_m,
+            runs: frame.depth_runs,
+            raw_name: "depth_m",
+            runs_name: "depth_runs",
+            bytes_per_pixel: 4,
+        },
+        |raw| f32_from_le_bytes(&raw),
+        runs::decode_depth_runs,
     )?;
     let instance = shape.decode(
         PixelBuffer {
@@ -563,7 +579,7 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
         width,
         height,
         rgb,
-        depth_m: f32_from_le_bytes(&frame.depth_m),
+        depth_m,
         instance,
         instance_types: frame.instance_types,
         intrinsics,

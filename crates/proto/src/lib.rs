@@ -8,14 +8,14 @@
 //! * [`simulator`]: [`SimulatorGrpc`], the server adapter of any
 //!   [`tpmddn_core::ports::Simulator`], and [`SimulatorClient`], a client that implements the
 //!   same port, so callers run the same code in one process or across machines.
-//! * [`runs`]: the run-length coding of a frame's RGB and instance buffers on the wire.
+//! * [`runs`]: the run-length coding of a frame's RGB, instance and depth buffers on the wire.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //!
 //! Every server and client built here accepts messages up to [`MAX_MESSAGE_BYTES`] (a 12-view
-//! 300×300 panorama sent raw is about 12 MB, three times tonic's default limit; with RGB and
-//! segmentation run-length coded, as this crate's conversions send them, about 4.5 MB) and
-//! HTTP/2 frames up to [`MAX_FRAME_BYTES`].
+//! 300×300 panorama sent raw is about 12 MB, three times tonic's default limit; with RGB,
+//! segmentation and depth run-length coded, as this crate's conversions send them, about 3 MB)
+//! and HTTP/2 frames up to [`MAX_FRAME_BYTES`].
 
 #![warn(missing_docs)]
 

@@ -1,5 +1,5 @@
 //! Run-length coding of a frame's per-pixel buffers on the wire (`Frame.rgb_runs`,
-//! `Frame.instance_runs`).
+//! `Frame.instance_runs`, `Frame.depth_runs`).
 //!
 //! A segmentation mask is constant over each object it shows, and a flat-shaded render is
 //! constant over each face, so a row-major scan of either is a few thousand runs where the raw
@@ -9,6 +9,12 @@
 //! * instance runs: 8 bytes each, the run length (little-endian u32, at least 1) then the
 //!   instance id (little-endian u32);
 //! * RGB runs: 7 bytes each, the run length (little-endian u32, at least 1) then R, G, B.
+//! * depth runs: a rendered depth image repeats a value along each row of a floor or a wall
+//!   faced squarely and changes at every pixel elsewhere, so its coding mixes two kinds of run,
+//!   each a header (little-endian u32) and values (little-endian IEEE-754 f32): a header below
+//!   2^31 is a repeat, that many pixels (at least 1) of the one value that follows; a header
+//!   with bit 31 set is a literal, `header − 2^31` pixels (at least 1) whose values follow one
+//!   after the other. Values keep their exact bits.
 //!
 //! The encoders give `None` when the runs would not be smaller than the raw buffer (a camera
 //! image with sensor noise, say); the sender then sends the raw buffer.
@@ -20,6 +26,13 @@ pub const INSTANCE_RUN_BYTES: usize = 8;
 
 /// Bytes of one RGB run (length u32, R, G, B).
 pub const RGB_RUN_BYTES: usize = 7;
+
+/// Bit 31 of a depth run's header: set for a literal run, clear for a repeat.
+pub const DEPTH_LITERAL_FLAG: u32 = 1 << 31;
+
+/// Shortest stretch of equal depth values coded as a repeat (shorter ones stay in a literal:
+/// a repeat of 2 saves nothing over two literal values).
+const MIN_DEPTH_REPEAT: usize = 3;
 
 /// Largest frame, in pixels, the decoders expand (4096 × 4096): runs are tiny on the wire, so
 /// without a bound a message of a few bytes could claim gigabytes.
@@ -76,6 +89,72 @@ pub fn encode_rgb_runs(rgb: &[u8]) -> Option<Vec<u8>> {
         rest = &rest[length * 3..];
     }
     Some(out)
+}
+
+/// Depth runs of `depth_m` (row-major planar depth, metres), or `None` when they would take at
+/// least as many bytes as the raw little-endian buffer (`4 * depth_m.len()`).
+pub fn encode_depth_runs(depth_m: &[f32]) -> Option<Vec<u8>> {
+    let bits: &[u32] = bytemuck::cast_slice(depth_m);
+    let raw_len = bits.len() * 4;
+    let mut out = Vec::with_capacity(raw_len / 2);
+    let mut literal_start = 0;
+    let mut i = 0;
+    while let Some(start) = next_repeat(bits, i) {
+        let length = equal_prefix(&bits[start..], 1);
+        if length < MIN_DEPTH_REPEAT {
+            i = start + length;
+            continue;
+        }
+        push_depth_literal(&mut out, &bits[literal_start..start])?;
+        out.extend_from_slice(&u32::try_from(length).ok()?.to_le_bytes());
+        out.extend_from_slice(&bits[start].to_le_bytes());
+        if out.len() >= raw_len {
+            return None;
+        }
+        i = start + length;
+        literal_start = i;
+    }
+    push_depth_literal(&mut out, &bits[literal_start..])?;
+    (out.len() < raw_len).then_some(out)
+}
+
+/// The first index at or after `from` where a value equals the next one (where a stretch of
+/// equal values starts), or `None`. Skips 16 values at a time where no two neighbours are
+/// equal (a fold without early exit, vectorised like [`equal_prefix`]).
+fn next_repeat(bits: &[u32], from: usize) -> Option<usize> {
+    const BLOCK: usize = 16;
+    let mut i = from;
+    while i + BLOCK < bits.len() {
+        let any_equal = bits[i..i + BLOCK]
+            .iter()
+            .zip(&bits[i + 1..i + BLOCK + 1])
+            .fold(false, |equal, (a, b)| equal | (a == b));
+        if any_equal {
+            break;
+        }
+        i += BLOCK;
+    }
+    (i..bits.len().saturating_sub(1)).find(|&k| bits[k] == bits[k + 1])
+}
+
+/// Appends a literal run of `values` (nothing when empty); `None` when it is too long for a
+/// header.
+fn push_depth_literal(out: &mut Vec<u8>, values: &[u32]) -> Option<()> {
+    if values.is_empty() {
+        return Some(());
+    }
+    let count = u32::try_from(values.len())
+        .ok()
+        .filter(|&c| c < DEPTH_LITERAL_FLAG)?;
+    out.extend_from_slice(&(count | DEPTH_LITERAL_FLAG).to_le_bytes());
+    if cfg!(target_endian = "little") {
+        out.extend_from_slice(bytemuck::cast_slice(values));
+    } else {
+        for v in values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    Some(())
 }
 
 /// The length of the longest prefix of `values` in which every element equals the one `lag`
@@ -178,6 +257,57 @@ pub fn decode_rgb_runs(runs: &[u8], pixels: usize, field: &str) -> Result<Vec<u8
     Ok(out)
 }
 
+/// The `pixels` depth values (metres) coded by `runs`; `InvalidArgument` naming `field` when a
+/// header is cut short, a run is empty or has fewer values than it announces, or the runs do
+/// not cover exactly `pixels` pixels. Values are not checked here (the frame's validation
+/// does that).
+pub fn decode_depth_runs(runs: &[u8], pixels: usize, field: &str) -> Result<Vec<f32>, CoreError> {
+    check_size(pixels, field)?;
+    let mut out: Vec<f32> = Vec::with_capacity(pixels);
+    let mut rest = runs;
+    while !rest.is_empty() {
+        if rest.len() < 4 {
+            return Err(CoreError::invalid_argument(format!(
+                "{field}: {} bytes after {} pixels are not a whole run header",
+                rest.len(),
+                out.len()
+            )));
+        }
+        let header = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]);
+        let length = run_length(
+            &(header & !DEPTH_LITERAL_FLAG).to_le_bytes(),
+            out.len(),
+            pixels,
+            field,
+        )?;
+        let values = if header & DEPTH_LITERAL_FLAG == 0 {
+            1
+        } else {
+            length
+        };
+        let Some(bytes) = rest.get(4..4 + 4 * values) else {
+            return Err(CoreError::invalid_argument(format!(
+                "{field}: a run after {} pixels announces {values} values but {} bytes are left",
+                out.len(),
+                rest.len() - 4
+            )));
+        };
+        if header & DEPTH_LITERAL_FLAG == 0 {
+            let value = f32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
+            out.extend(std::iter::repeat_n(value, length));
+        } else {
+            out.extend(
+                bytes
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+            );
+        }
+        rest = &rest[4 + 4 * values..];
+    }
+    check_covered(out.len(), pixels, field)?;
+    Ok(out)
+}
+
 /// `InvalidArgument` when the runs filled fewer than `pixels` pixels.
 fn check_covered(filled: usize, pixels: usize, field: &str) -> Result<(), CoreError> {
     if filled != pixels {
@@ -253,5 +383,87 @@ mod tests {
         assert!(e.message.contains("larger than"), "{}", e.message);
         let e = decode_rgb_runs(&[1, 0, 0, 0, 9, 9], 1, "rgb").unwrap_err();
         assert!(e.message.starts_with("rgb: 6 bytes"), "{}", e.message);
+    }
+
+    /// Depth like a render's: rows of one value (a floor), a ramp (a slanted wall), zeros.
+    fn rendered_depth() -> Vec<f32> {
+        let mut d = Vec::new();
+        for row in 0..40 {
+            for col in 0..50 {
+                d.push(match row {
+                    0..10 => 0.0,
+                    10..25 => 1.0 + 0.01 * col as f32 + 0.1 * row as f32,
+                    _ => 2.5 - 0.03 * row as f32,
+                });
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn depth_runs_round_trip_bit_exactly_and_are_smaller_for_renders() {
+        let mut depth = rendered_depth();
+        depth[7] = -0.0;
+        depth[8] = f32::NAN;
+        let runs = encode_depth_runs(&depth).unwrap();
+        // Rows 0-9 and each of rows 25-39 are repeats; rows 10-24 are one literal, but for the
+        // -0.0 and NaN that split the first repeat.
+        assert!(runs.len() < depth.len() * 4 / 2, "{} bytes", runs.len());
+        let back = decode_depth_runs(&runs, depth.len(), "d").unwrap();
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back), bits(&depth));
+        // The first run: 7 zeros repeated.
+        assert_eq!(&runs[..4], &7u32.to_le_bytes());
+        assert_eq!(&runs[4..8], &0.0f32.to_le_bytes());
+        // Then -0.0 and NaN as a literal of 2.
+        assert_eq!(&runs[8..12], &(2 | DEPTH_LITERAL_FLAG).to_le_bytes());
+    }
+
+    #[test]
+    fn depth_without_repeats_is_left_raw_and_short_stretches_stay_literal() {
+        let ramp: Vec<f32> = (0..1000).map(|i| i as f32 * 0.001).collect();
+        assert_eq!(encode_depth_runs(&ramp), None);
+        // Pairs of equal values are not worth a repeat: one literal, still not smaller.
+        let pairs: Vec<f32> = (0..1000).map(|i| (i / 2) as f32).collect();
+        assert_eq!(encode_depth_runs(&pairs), None);
+        let flat = vec![1.5f32; 1000];
+        let runs = encode_depth_runs(&flat).unwrap();
+        assert_eq!(runs.len(), 8);
+        assert_eq!(decode_depth_runs(&runs, 1000, "d").unwrap(), flat);
+        assert_eq!(encode_depth_runs(&[]), None);
+    }
+
+    #[test]
+    fn bad_depth_runs_name_the_field_and_the_fault() {
+        let repeat = |len: u32, v: f32| [len.to_le_bytes(), v.to_le_bytes()].concat();
+        let e = decode_depth_runs(&repeat(0, 1.0), 4, "frame.depth_runs").unwrap_err();
+        assert!(e.message.contains("length 0"), "{}", e.message);
+        let e = decode_depth_runs(&repeat(3, 1.0), 4, "f").unwrap_err();
+        assert!(
+            e.message.contains("cover 3 pixels but the frame has 4"),
+            "{}",
+            e.message
+        );
+        let e = decode_depth_runs(&repeat(5, 1.0), 4, "f").unwrap_err();
+        assert!(
+            e.message.contains("more than the frame's 4"),
+            "{}",
+            e.message
+        );
+        let literal = [(3 | DEPTH_LITERAL_FLAG).to_le_bytes(), 1.0f32.to_le_bytes()].concat();
+        let e = decode_depth_runs(&literal, 3, "f").unwrap_err();
+        assert!(
+            e.message.contains("announces 3 values but 4 bytes"),
+            "{}",
+            e.message
+        );
+        let e = decode_depth_runs(&[1, 0], 3, "f").unwrap_err();
+        assert!(
+            e.message.contains("not a whole run header"),
+            "{}",
+            e.message
+        );
+        let e = decode_depth_runs(&repeat(1, 1.0), usize::MAX, "f").unwrap_err();
+        assert!(e.message.contains("larger than"), "{}", e.message);
     }
 }

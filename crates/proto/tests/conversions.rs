@@ -511,10 +511,14 @@ fn descriptor_set_holds_every_file_and_service() {
     );
 }
 
-/// A frame like a render: a few flat regions, so its RGB and segmentation go as runs.
+/// A frame like a render: a few flat regions, so its RGB and segmentation go as runs, and a
+/// depth whose first half is one value (a floor row) and second half changes every pixel.
 fn flat_frame(width: u32, height: u32) -> Frame {
     let mut f = frame(width, height);
     let n = (width * height) as usize;
+    f.depth_m = (0..n)
+        .map(|i| if i < n / 2 { 1.5 } else { i as f32 * 0.013 })
+        .collect();
     f.instance = (0..n).map(|i| if i < n / 2 { 3 } else { 1003 }).collect();
     f.rgb = (0..n)
         .flat_map(|i| {
@@ -535,7 +539,9 @@ fn flat_buffers_go_as_runs_and_come_back_exactly() {
     assert!(wire.rgb.is_empty() && wire.instance.is_empty());
     assert_eq!(wire.instance_runs.len(), 2 * 8);
     assert_eq!(wire.rgb_runs.len(), 2 * 7);
-    assert_eq!(wire.depth_m.len(), 30 * 20 * 4);
+    // The repeat (header and value), then a literal header and its 300 values.
+    assert!(wire.depth_m.is_empty());
+    assert_eq!(wire.depth_runs.len(), 8 + 4 + 300 * 4);
     let owned = pb::Frame::from(original.clone());
     assert_eq!(
         owned, wire,
@@ -549,7 +555,10 @@ fn flat_buffers_go_as_runs_and_come_back_exactly() {
 
     // A frame with noisy buffers goes raw.
     let noisy = pb::Frame::from(&frame(7, 5));
-    assert!(noisy.rgb_runs.is_empty() && noisy.instance_runs.is_empty());
+    assert!(
+        noisy.rgb_runs.is_empty() && noisy.instance_runs.is_empty() && noisy.depth_runs.is_empty()
+    );
+    assert_eq!(noisy.depth_m.len(), 7 * 5 * 4);
     assert_eq!(noisy.rgb.len(), 7 * 5 * 3);
 }
 
@@ -578,7 +587,28 @@ fn malformed_runs_are_invalid_arguments_naming_the_field() {
         "{msg}"
     );
 
-    let mut f = good;
+    let mut f = good.clone();
     f.rgb_runs = f.rgb_runs.slice(..f.rgb_runs.len() - 1);
     assert_invalid(Frame::try_from(f), "frame.rgb_runs:");
+
+    let mut f = good.clone();
+    f.depth_m = vec![0u8; 6 * 4 * 4].into();
+    let msg = assert_invalid(Frame::try_from(f), "frame.depth_runs:");
+    assert!(msg.contains("together with depth_m"), "{msg}");
+
+    // A literal cut one value short.
+    let mut f = good;
+    f.depth_runs = f.depth_runs.slice(..f.depth_runs.len() - 4);
+    let msg = assert_invalid(Frame::try_from(f), "frame.depth_runs:");
+    assert!(msg.contains("announces 12 values but 44 bytes"), "{msg}");
+}
+
+#[test]
+fn a_nan_in_run_coded_depth_is_rejected_like_a_raw_one() {
+    let mut original = flat_frame(6, 4);
+    original.depth_m[20] = f32::NAN;
+    let wire = pb::Frame::from(&original);
+    assert!(!wire.depth_runs.is_empty());
+    let msg = assert_invalid(Frame::try_from(wire), "frame:");
+    assert!(msg.contains("(col 2, row 3)"), "{msg}");
 }

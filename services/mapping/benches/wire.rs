@@ -1,6 +1,7 @@
 //! A 12-view panorama (300×300, a generated val house) on the gRPC wire: domain frames to
-//! messages and bytes, and back (validated), with RGB and segmentation run-length coded as the
-//! conversions send them, against the same frames sent raw. Prints the encoded sizes first.
+//! messages and bytes, and back (validated), with RGB, segmentation and depth run-length coded
+//! as the conversions send them, against the same frames with depth raw (what they sent before
+//! depth runs) and with every buffer raw. Prints the encoded sizes first.
 //!
 //! `cargo bench -p tpmddn-mapping --bench wire`
 
@@ -9,17 +10,63 @@ mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
 use prost::Message;
 use tpmddn_core::Frame;
-use tpmddn_proto::convert::{frames_from_wire, u32_to_le_bytes};
+use tpmddn_proto::convert::{
+    f32_to_le_bytes, frames_from_wire, matrix_from_isometry, u32_to_le_bytes,
+};
+use tpmddn_proto::runs;
 use tpmddn_proto::v1 as pb;
 
-/// The message of `frame` with RGB and segmentation raw (no runs).
+/// The message of `frame` built field by field, its depth and its RGB and segmentation each
+/// run-length coded when asked (and smaller) or raw: with both asked it equals what the
+/// conversions send.
+fn message(frame: &Frame, depth_runs: bool, other_runs: bool) -> pb::Frame {
+    let runs_or_raw = |runs: Option<Vec<u8>>, raw: &dyn Fn() -> Vec<u8>| match runs {
+        Some(r) => (Vec::new(), r),
+        None => (raw(), Vec::new()),
+    };
+    let (depth_m, depth_coded) = runs_or_raw(
+        depth_runs
+            .then(|| runs::encode_depth_runs(&frame.depth_m))
+            .flatten(),
+        &|| f32_to_le_bytes(&frame.depth_m),
+    );
+    let (rgb, rgb_runs) = runs_or_raw(
+        other_runs
+            .then(|| runs::encode_rgb_runs(&frame.rgb))
+            .flatten(),
+        &|| frame.rgb.clone(),
+    );
+    let (instance, instance_runs) = runs_or_raw(
+        other_runs
+            .then(|| runs::encode_instance_runs(&frame.instance))
+            .flatten(),
+        &|| u32_to_le_bytes(&frame.instance),
+    );
+    pb::Frame {
+        width: frame.width,
+        height: frame.height,
+        rgb: rgb.into(),
+        rgb_runs: rgb_runs.into(),
+        depth_m: depth_m.into(),
+        depth_runs: depth_coded.into(),
+        instance: instance.into(),
+        instance_runs: instance_runs.into(),
+        instance_types: frame.instance_types.clone(),
+        intrinsics: Some(frame.intrinsics.into()),
+        world_from_camera: matrix_from_isometry(&frame.world_from_camera),
+        agent_pose: Some(frame.agent_pose.into()),
+    }
+}
+
+/// The message of `frame` with its depth raw, RGB and segmentation as runs (what the
+/// conversions sent before depth runs).
+fn raw_depth_message(frame: &Frame) -> pb::Frame {
+    message(frame, false, true)
+}
+
+/// The message of `frame` with every buffer raw (no runs).
 fn raw_message(frame: &Frame) -> pb::Frame {
-    let mut m = pb::Frame::from(frame);
-    m.rgb = frame.rgb.clone().into();
-    m.rgb_runs = Default::default();
-    m.instance = u32_to_le_bytes(&frame.instance).into();
-    m.instance_runs = Default::default();
-    m
+    message(frame, false, false)
 }
 
 fn encode(messages: Vec<pb::Frame>) -> Vec<u8> {
@@ -33,27 +80,41 @@ fn decode(bytes: &[u8]) -> Vec<Frame> {
 
 fn bench(c: &mut Criterion) {
     let frames = common::panorama();
+    assert!(
+        frames
+            .iter()
+            .all(|f| message(f, true, true) == pb::Frame::from(f)),
+        "the field-by-field message is what the conversions send"
+    );
     let coded = encode(frames.iter().map(pb::Frame::from).collect());
+    let raw_depth = encode(frames.iter().map(raw_depth_message).collect());
     let raw = encode(frames.iter().map(raw_message).collect());
     println!(
-        "panorama on the wire: {} bytes with runs, {} bytes raw",
+        "panorama on the wire: {} bytes with runs, {} bytes with depth raw, {} bytes raw",
         coded.len(),
+        raw_depth.len(),
         raw.len()
     );
+    let decoded = decode(&coded);
+    assert_eq!(decoded, decode(&raw), "every coding gives the same frames");
     assert_eq!(
-        decode(&coded),
-        decode(&raw),
-        "both codings give the same frames"
+        decoded,
+        decode(&raw_depth),
+        "every coding gives the same frames"
     );
     let mut group = c.benchmark_group("panorama_on_the_wire");
     group.sample_size(30);
     group.bench_function("encode_with_runs", |b| {
         b.iter(|| encode(frames.iter().map(pb::Frame::from).collect()))
     });
+    group.bench_function("encode_depth_raw", |b| {
+        b.iter(|| encode(frames.iter().map(raw_depth_message).collect()))
+    });
     group.bench_function("encode_raw", |b| {
         b.iter(|| encode(frames.iter().map(raw_message).collect()))
     });
     group.bench_function("decode_with_runs", |b| b.iter(|| decode(&coded)));
+    group.bench_function("decode_depth_raw", |b| b.iter(|| decode(&raw_depth)));
     group.bench_function("decode_raw", |b| b.iter(|| decode(&raw)));
     group.finish();
 }
