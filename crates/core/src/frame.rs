@@ -121,12 +121,15 @@ impl Frame {
                 self.intrinsics.width, self.intrinsics.height, self.width, self.height
             )));
         }
-        // Finite and >= 0 is `0 <= d < inf` (NaN fails it); a branch-free pass first, the
-        // position of the first bad value only when there is one.
-        let bad = self
-            .depth_m
-            .iter()
-            .fold(false, |acc, &d| acc | !(0.0..f32::INFINITY).contains(&d));
+        // Finite and >= 0 is `0 <= d < inf` (NaN fails it). In the bits: +0.0 up to the
+        // largest finite value are the patterns below +inf's (0x7f80_0000), and -0.0
+        // (0x8000_0000) compares equal to 0; every other pattern is negative, infinite or NaN.
+        // A branch-free pass over the integers first (it vectorises; the float comparisons
+        // ran three times slower), the position of the first bad value only when there is one.
+        let bad = self.depth_m.iter().fold(0u32, |acc, &d| {
+            let bits = d.to_bits();
+            acc | u32::from((bits >= 0x7f80_0000) & (bits != 0x8000_0000))
+        }) != 0;
         if let Some(i) = bad
             .then(|| self.depth_m.iter().position(|d| !d.is_finite() || *d < 0.0))
             .flatten()
@@ -181,5 +184,29 @@ mod tests {
         f.depth_m[5] = f32::NAN;
         let e = f.validate().unwrap_err();
         assert!(e.message.contains("col 1, row 1"), "{}", e.message);
+    }
+
+    #[test]
+    fn depth_is_checked_as_finite_and_not_negative_at_the_edges() {
+        let depth_ok = |d: f32| {
+            let mut f = frame(4, 3);
+            f.depth_m[11] = d;
+            f.validate().is_ok()
+        };
+        for good in [0.0, -0.0, f32::MIN_POSITIVE, 1e-45, 3.5, f32::MAX] {
+            assert!(depth_ok(good), "{good:e} should be accepted");
+        }
+        let negative_nan = f32::from_bits(0xffc0_0000);
+        for bad in [
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            negative_nan,
+            -1e-45,
+            -2.0,
+            f32::MIN,
+        ] {
+            assert!(!depth_ok(bad), "{bad:e} should be rejected");
+        }
     }
 }
