@@ -56,7 +56,7 @@ pub fn encode_instance_runs(values: &[u32]) -> Option<Vec<u8>> {
     let mut out = Vec::new();
     let mut rest = values;
     while let Some(&value) = rest.first() {
-        let length = equal_prefix(rest, 1);
+        let length = equal_prefix(bytemuck::cast_slice(rest), 4) / 4;
         let length_u32 = u32::try_from(length).ok()?;
         if out.len() + INSTANCE_RUN_BYTES >= raw_len {
             return None;
@@ -100,7 +100,7 @@ pub fn encode_depth_runs(depth_m: &[f32]) -> Option<Vec<u8>> {
     let mut literal_start = 0;
     let mut i = 0;
     while let Some(start) = next_repeat(bits, i) {
-        let length = equal_prefix(&bits[start..], 1);
+        let length = equal_prefix(bytemuck::cast_slice(&bits[start..]), 4) / 4;
         if length < MIN_DEPTH_REPEAT {
             i = start + length;
             continue;
@@ -120,7 +120,7 @@ pub fn encode_depth_runs(depth_m: &[f32]) -> Option<Vec<u8>> {
 
 /// The first index at or after `from` where a value equals the next one (where a stretch of
 /// equal values starts), or `None`. Skips 16 values at a time where no two neighbours are
-/// equal (a fold without early exit, vectorised like [`equal_prefix`]).
+/// equal (a fold without early exit, which the compiler vectorises).
 fn next_repeat(bits: &[u32], from: usize) -> Option<usize> {
     const BLOCK: usize = 16;
     let mut i = from;
@@ -157,32 +157,47 @@ fn push_depth_literal(out: &mut Vec<u8>, values: &[u32]) -> Option<()> {
     Some(())
 }
 
-/// The length of the longest prefix of `values` in which every element equals the one `lag`
-/// before it (the first `lag` elements always count): with `lag = 1` the run of `values[0]`;
-/// over RGB bytes with `lag = 3`, three times the run of the first pixel plus up to two bytes
-/// the next pixel happens to share.
+/// The length of the longest prefix of `bytes` in which every byte equals the one `lag`
+/// before it (the first `lag` bytes always count). Over values of `lag` bytes each (RGB pixels,
+/// u32 ids, f32 depths) that is `lag` times the run of the first value plus up to `lag − 1`
+/// bytes the next value happens to share, so dividing by `lag` gives the run.
 ///
-/// Compares 64 elements at a time (a fold without early exit, which the compiler vectorises
-/// inline; slice equality would call `memcmp` once a block) and scans element by element only
-/// in the block where the prefix ends.
-fn equal_prefix<T: PartialEq>(values: &[T], lag: usize) -> usize {
+/// Compares 64 bytes at a time (a fold without early exit, which the compiler vectorises
+/// inline; slice equality would call `memcmp` once a block), then 8 at a time as two words,
+/// whose XOR's lowest set bit is the first byte that differs.
+fn equal_prefix(bytes: &[u8], lag: usize) -> usize {
     const BLOCK: usize = 64;
-    if values.len() <= lag {
-        return values.len();
+    let n = bytes.len();
+    if n <= lag {
+        return n;
     }
     let mut i = lag;
-    while i + BLOCK <= values.len()
-        && values[i..i + BLOCK]
+    while i + BLOCK <= n
+        && bytes[i..i + BLOCK]
             .iter()
-            .zip(&values[i - lag..i - lag + BLOCK])
+            .zip(&bytes[i - lag..i - lag + BLOCK])
             .fold(true, |equal, (a, b)| equal & (a == b))
     {
         i += BLOCK;
     }
-    while i < values.len() && values[i] == values[i - lag] {
+    while i + 8 <= n {
+        let differ = word_at(bytes, i) ^ word_at(bytes, i - lag);
+        if differ != 0 {
+            return i + (differ.trailing_zeros() / 8) as usize;
+        }
+        i += 8;
+    }
+    while i < n && bytes[i] == bytes[i - lag] {
         i += 1;
     }
     i
+}
+
+/// The 8 bytes of `bytes` from `at` as a little-endian word (byte `at` is the lowest).
+fn word_at(bytes: &[u8], at: usize) -> u64 {
+    let mut word = [0u8; 8];
+    word.copy_from_slice(&bytes[at..at + 8]);
+    u64::from_le_bytes(word)
 }
 
 /// The run length at the start of `run`, checked to be at least 1 and to fit in the pixels
@@ -465,5 +480,31 @@ mod tests {
         );
         let e = decode_depth_runs(&repeat(1, 1.0), usize::MAX, "f").unwrap_err();
         assert!(e.message.contains("larger than"), "{}", e.message);
+    }
+
+    #[test]
+    fn equal_prefix_finds_the_first_differing_byte_in_every_position() {
+        let naive = |b: &[u8], lag: usize| {
+            (lag..b.len())
+                .find(|&i| b[i] != b[i - lag])
+                .unwrap_or(b.len())
+                .min(b.len())
+        };
+        for lag in [1, 3, 4] {
+            for len in [0, 1, 2, 3, 5, 8, 9, 63, 64, 65, 70, 130, 200] {
+                // A repeating pattern of period `lag`, then one byte changed at each position.
+                let base: Vec<u8> = (0..len).map(|i| (i % lag) as u8 * 17 + 1).collect();
+                assert_eq!(equal_prefix(&base, lag), len, "lag {lag} len {len}");
+                for at in 0..len {
+                    let mut b = base.clone();
+                    b[at] ^= 0x80;
+                    assert_eq!(
+                        equal_prefix(&b, lag),
+                        naive(&b, lag),
+                        "lag {lag} len {len} changed at {at}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -1,8 +1,8 @@
 //! A 12-view panorama (300×300, a generated val house) on the gRPC wire: domain frames to
 //! messages and bytes, and back (validated), with RGB, segmentation and depth run-length coded
 //! as the conversions send them, against the same frames with depth raw (what they sent before
-//! depth runs) and with every buffer raw, and the frames' validation alone (every decode ends
-//! with it). Prints the encoded sizes first.
+//! depth runs) and with every buffer raw; and alone, the run encoders over the 12 frames and
+//! the frames' validation (every decode ends with it). Prints the encoded sizes first.
 //!
 //! `cargo bench -p tpmddn-mapping --bench wire`
 
@@ -131,6 +131,18 @@ fn bench(c: &mut Criterion) {
         b.iter(|| encode(frames.iter().map(raw_message).collect()))
     });
     group.bench_function("decode_with_runs", |b| b.iter(|| decode(&coded)));
+    group.bench_function("run_coders", |b| {
+        b.iter(|| {
+            frames
+                .iter()
+                .map(|f| {
+                    runs::encode_rgb_runs(&f.rgb).map_or(0, |r| r.len())
+                        + runs::encode_instance_runs(&f.instance).map_or(0, |r| r.len())
+                        + runs::encode_depth_runs(&f.depth_m).map_or(0, |r| r.len())
+                })
+                .sum::<usize>()
+        })
+    });
     group.bench_function("validate", |b| {
         b.iter(|| frames.iter().all(|f| f.validate().is_ok()))
     });
