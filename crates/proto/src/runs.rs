@@ -507,4 +507,36 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn arbitrary_bytes_decode_to_a_frame_or_an_error_never_a_panic() {
+        // A small linear congruential generator: deterministic bytes of every kind.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 33) as u8
+        };
+        for len in 0..200 {
+            let mut bytes: Vec<u8> = (0..len).map(|_| next()).collect();
+            // Small headers too, so some inputs get past the first run.
+            if len >= 4 {
+                bytes[1] = 0;
+                bytes[2] = 0;
+                bytes[3] &= 0x80;
+            }
+            for pixels in [0, 1, 7, 64] {
+                if let Ok(depth) = decode_depth_runs(&bytes, pixels, "d") {
+                    assert_eq!(depth.len(), pixels);
+                }
+                if let Ok(ids) = decode_instance_runs(&bytes, pixels, "i") {
+                    assert_eq!(ids.len(), pixels);
+                }
+                if let Ok(rgb) = decode_rgb_runs(&bytes, pixels, "r") {
+                    assert_eq!(rgb.len(), pixels * 3);
+                }
+            }
+        }
+    }
 }
