@@ -106,7 +106,11 @@ pub fn encode_depth_runs(depth_m: &[f32]) -> Option<Vec<u8>> {
             continue;
         }
         push_depth_literal(&mut out, &bits[literal_start..start])?;
-        out.extend_from_slice(&u32::try_from(length).ok()?.to_le_bytes());
+        // A repeat's header must keep bit 31 clear (`None` past 2^31 − 1 pixels).
+        let header = u32::try_from(length)
+            .ok()
+            .filter(|&l| l < DEPTH_LITERAL_FLAG)?;
+        out.extend_from_slice(&header.to_le_bytes());
         out.extend_from_slice(&bits[start].to_le_bytes());
         if out.len() >= raw_len {
             return None;
