@@ -65,25 +65,8 @@ enum Command {
     Models(reason_cmd::ModelsCommand),
 }
 
-/// Makes glibc's malloc keep freed memory in the process: an episode allocates and frees frame
-/// buffers (0.3 to 1 MB each, a dozen per panorama) all the time, and by default glibc gives
-/// each a fresh mmap whose pages fault in zeroed, which cost more than the copies themselves
-/// (`tpmddn bench` is about 12% faster in process and 20% faster over gRPC with this).
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
-fn keep_freed_memory() {
-    // SAFETY: mallopt only sets malloc parameters; it runs first thing in main, before any
-    // other thread exists or allocates.
-    unsafe {
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 64 << 20);
-        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
-    }
-}
-
-#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-fn keep_freed_memory() {}
-
 fn main() -> std::process::ExitCode {
-    keep_freed_memory();
+    tpmddn_proto::malloc::keep_freed_memory();
     let cli = Cli::parse();
     let filter = EnvFilter::try_new(&cli.log).unwrap_or_else(|_| EnvFilter::new("warn"));
     tracing_subscriber::fmt()

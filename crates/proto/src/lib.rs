@@ -10,6 +10,7 @@
 //!   same port, so callers run the same code in one process or across machines.
 //! * [`runs`]: the run-length coding of a frame's RGB, instance and depth buffers on the wire.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
+//! * [`malloc`]: [`malloc::keep_freed_memory`], the malloc setting of a process moving frames.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //!
 //! Every server and client built here accepts messages up to [`MAX_MESSAGE_BYTES`] (a 12-view
@@ -23,6 +24,7 @@ pub mod client;
 pub mod convert;
 pub mod decision;
 pub mod detector;
+pub mod malloc;
 pub mod mapping;
 pub mod planner;
 pub mod runs;

@@ -79,23 +79,9 @@ fn decode(bytes: &[u8]) -> Vec<Frame> {
     frames_from_wire(response.frames, "frames").expect("valid")
 }
 
-/// Sets glibc's malloc as the `tpmddn` binary does (freed memory stays in the process), so
-/// the decoders' frame buffers do not come from fresh, page-faulting mmaps as they would by
-/// default: without it this bench's decode times depend on what ran before it.
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
-fn keep_freed_memory() {
-    // SAFETY: mallopt only sets malloc parameters; called before the bench allocates frames.
-    unsafe {
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 64 << 20);
-        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
-    }
-}
-
-#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-fn keep_freed_memory() {}
-
 fn bench(c: &mut Criterion) {
-    keep_freed_memory();
+    // As the `tpmddn` binary: without it the decode times depend on what ran before.
+    tpmddn_proto::malloc::keep_freed_memory();
     let frames = common::panorama();
     assert!(
         frames
