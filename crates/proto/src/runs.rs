@@ -204,10 +204,14 @@ fn word_at(bytes: &[u8], at: usize) -> u64 {
     u64::from_le_bytes(word)
 }
 
-/// The run length at the start of `run`, checked to be at least 1 and to fit in the pixels
-/// still to fill.
-fn run_length(run: &[u8], filled: usize, pixels: usize, field: &str) -> Result<usize, CoreError> {
-    let length = u32::from_le_bytes([run[0], run[1], run[2], run[3]]) as usize;
+/// The little-endian u32 at the start of `run` (a run's length or header).
+fn leading_u32(run: &[u8]) -> u32 {
+    u32::from_le_bytes([run[0], run[1], run[2], run[3]])
+}
+
+/// A run's `length`, checked to be at least 1 and to fit in the pixels still to fill.
+fn run_length(length: u32, filled: usize, pixels: usize, field: &str) -> Result<usize, CoreError> {
+    let length = length as usize;
     if length == 0 {
         return Err(CoreError::invalid_argument(format!(
             "{field}: a run of length 0 after {filled} pixels"
@@ -237,7 +241,7 @@ pub fn decode_instance_runs(
     check_size(pixels, field)?;
     let mut out = Vec::with_capacity(pixels);
     for run in runs.chunks_exact(INSTANCE_RUN_BYTES) {
-        let length = run_length(run, out.len(), pixels, field)?;
+        let length = run_length(leading_u32(run), out.len(), pixels, field)?;
         let id = u32::from_le_bytes([run[4], run[5], run[6], run[7]]);
         out.extend(std::iter::repeat_n(id, length));
     }
@@ -258,7 +262,7 @@ pub fn decode_rgb_runs(runs: &[u8], pixels: usize, field: &str) -> Result<Vec<u8
     let mut out = Vec::with_capacity(pixels * 3);
     let mut filled = 0usize;
     for run in runs.chunks_exact(RGB_RUN_BYTES) {
-        let length = run_length(run, filled, pixels, field)?;
+        let length = run_length(leading_u32(run), filled, pixels, field)?;
         // The pixel 16 times over, written a block at a time.
         let mut block = [0u8; 3 * 16];
         for p in block.chunks_exact_mut(3) {
@@ -292,18 +296,10 @@ pub fn decode_depth_runs(runs: &[u8], pixels: usize, field: &str) -> Result<Vec<
                 out.len()
             )));
         }
-        let header = u32::from_le_bytes([rest[0], rest[1], rest[2], rest[3]]);
-        let length = run_length(
-            &(header & !DEPTH_LITERAL_FLAG).to_le_bytes(),
-            out.len(),
-            pixels,
-            field,
-        )?;
-        let values = if header & DEPTH_LITERAL_FLAG == 0 {
-            1
-        } else {
-            length
-        };
+        let header = leading_u32(rest);
+        let literal = header & DEPTH_LITERAL_FLAG != 0;
+        let length = run_length(header & !DEPTH_LITERAL_FLAG, out.len(), pixels, field)?;
+        let values = if literal { length } else { 1 };
         let Some(bytes) = rest.get(4..4 + 4 * values) else {
             return Err(CoreError::invalid_argument(format!(
                 "{field}: a run after {} pixels announces {values} values but {} bytes are left",
@@ -311,15 +307,15 @@ pub fn decode_depth_runs(runs: &[u8], pixels: usize, field: &str) -> Result<Vec<
                 rest.len() - 4
             )));
         };
-        if header & DEPTH_LITERAL_FLAG == 0 {
-            let value = f32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
-            out.extend(std::iter::repeat_n(value, length));
-        } else {
+        if literal {
             out.extend(
                 bytes
                     .chunks_exact(4)
                     .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
             );
+        } else {
+            let value = f32::from_bits(leading_u32(bytes));
+            out.extend(std::iter::repeat_n(value, length));
         }
         rest = &rest[4 + 4 * values..];
     }
