@@ -7,8 +7,11 @@
 //!   text (in the top `fit_top_k` of the 109 types and scoring at least `min_fit_score`, or
 //!   among the subtask's candidate types), minus the excluded ones and those already reached
 //!   for that subtask without completing it; the best fit wins (a little nearer is a little
-//!   better). When nothing fits: explore towards the least-visited direction around the agent
-//!   (fewest target-memory points, seen objects and exclusions per sector).
+//!   better), and a subtask for which an object of its candidate types was already reached
+//!   (StatusMLLM did not confirm it there, but it may be satisfied) comes after the others
+//!   ([`EmbeddedConfig::reached_penalty`]). When nothing fits: explore towards the
+//!   least-visited direction around the agent (fewest target-memory points, seen objects and
+//!   exclusions per sector).
 //! * **StatusMLLM**: a detection in the frame within the success distance (from the depth at
 //!   its pixels) whose type fits a pending subtask completes it.
 //!
@@ -55,6 +58,9 @@ pub const MODEL_NAME: &str = "all-MiniLM-L6-v2";
 /// The method version recorded with every call.
 const METHOD_VERSION: &str = "embedded.v1";
 
+/// [`EmbeddedConfig::reached_penalty`]'s default.
+const REACHED_PENALTY: f32 = 1.0;
+
 /// Texts whose type ranking is kept (then the memo is cleared).
 const RANK_MEMO: usize = 4096;
 
@@ -78,6 +84,15 @@ pub struct EmbeddedConfig {
     pub status_top_k: usize,
     /// StatusMLLM: the success distance, metres (the benchmark's 1.5 m).
     pub success_distance_m: f64,
+    /// LocateLLM: a pending subtask for which the agent already reached an object of one of
+    /// its candidate types (StatusMLLM did not confirm it, but it may well be satisfied) comes
+    /// after the other pending subtasks: its objects score this much less, and exploration is
+    /// for the first pending subtask not so reached. 0 turns it off. The default, 1.0, puts
+    /// such a subtask after every other (type scores are cosine similarities, below 1): with
+    /// it `awm` went from SR 44.5 to 45.0 on the val split and from 41.25 to 42.5 on the first
+    /// 400 train episodes (0.1 gave 45.5 and 42.0), and from 32.5 to 32.0 on test (checked
+    /// last): 324 of those 800 episodes succeed instead of 319.
+    pub reached_penalty: f32,
     /// StatusMLLM: detections covering less of the image than this are ignored. The default,
     /// 0.0005 (45 pixels of 300 × 300), keeps an apple or a remote control 1.5 m away (about
     /// 60 to 80 pixels); 0.002 dropped them, and StatusMLLM rejected correct arrivals at small
@@ -103,6 +118,7 @@ impl Default for EmbeddedConfig {
             min_fit_score: 0.2,
             status_top_k: 1,
             success_distance_m: 1.5,
+            reached_penalty: REACHED_PENALTY,
             min_area_fraction: 0.0005,
             explore_sectors: 8,
             n_tolerance: N_TOLERANCE,
@@ -401,22 +417,53 @@ impl Inner {
         })
     }
 
+    /// Whether the agent already reached (a Success in target memory) an object of one of
+    /// subtask `k`'s candidate types for it: StatusMLLM did not confirm the subtask there,
+    /// but the object may well satisfy it.
+    fn reached_candidate(context: &EpisodeContext, k: u32) -> bool {
+        let Some(subtask) = context.subtasks.get(k as usize) else {
+            return false;
+        };
+        context.target_memory.iter().any(|t| {
+            t.subtask_index == k
+                && matches!(t.feedback, TargetFeedback::Success)
+                && subtask
+                    .candidate_types
+                    .iter()
+                    .any(|c| c.eq_ignore_ascii_case(&t.target_object))
+        })
+    }
+
     fn locate(
         &self,
         context: &EpisodeContext,
         exclusions: &[Exclusion],
     ) -> Result<EmbeddedChoice, CoreError> {
         let pending = context.pending();
-        let first = *pending
-            .first()
+        let deferred: Vec<bool> = pending
+            .iter()
+            .map(|&k| self.config.reached_penalty > 0.0 && Self::reached_candidate(context, k))
+            .collect();
+        // Exploration serves the first pending subtask not deferred (else the first).
+        let first = pending
+            .iter()
+            .zip(&deferred)
+            .find(|(_, d)| !**d)
+            .map(|(k, _)| *k)
+            .or_else(|| pending.first().copied())
             .ok_or_else(|| CoreError::invalid_argument("no pending subtask"))?;
         let agent = context.pose.map(|p| [p.x, p.z]);
         // (adjusted score, subtask, object, rank, score)
         let mut best: Option<(f32, u32, &ObjectMemoryEntry, usize, f32)> = None;
         let mut best_types: Vec<String> = Vec::new();
-        for &k in &pending {
+        for (&k, &is_deferred) in pending.iter().zip(&deferred) {
             let subtask = &context.subtasks[k as usize];
             let ranks = self.rank(&subtask.text)?;
+            let penalty = if is_deferred {
+                self.config.reached_penalty
+            } else {
+                0.0
+            };
             if k == first {
                 best_types = ranks
                     .iter()
@@ -445,7 +492,7 @@ impl Inner {
                     continue;
                 }
                 let near = agent.map_or(0.0, |a| (dist(a, o.center_xz) * 0.01).min(0.1)) as f32;
-                let adjusted = score + if candidate { 0.05 } else { 0.0 } - near;
+                let adjusted = score + if candidate { 0.05 } else { 0.0 } - near - penalty;
                 let better = match &best {
                     None => true,
                     Some((b, bk, bo, _, _)) => {

@@ -251,6 +251,66 @@ async fn locate_picks_a_remembered_object_that_fits_and_avoids_loops() {
 }
 
 #[tokio::test]
+async fn a_subtask_whose_candidate_was_reached_comes_after_the_others() {
+    let b = model_or_skip!();
+    let mut c = context(
+        &[
+            "I need to use the toilet",
+            "somewhere soft to put my feet up",
+        ],
+        vec![
+            object(2, "Toilet", -2.0, 4.0),
+            object(5, "Toilet", 1.0, 1.0),
+            object(3, "Footstool", 2.0, 3.0),
+        ],
+    );
+    c.subtasks[0].candidate_types = vec!["Toilet".into(), "Sink".into(), "Bathtub".into()];
+    c.subtasks[1].candidate_types = vec!["Footstool".into(), "Sofa".into(), "ArmChair".into()];
+    // Nothing reached yet: the toilet nearby fits its subtask best.
+    let a = b.locate(request(c.clone())).await.unwrap();
+    assert_eq!(a.subtask_index, 0, "{}", a.reason);
+    assert!(
+        matches!(&a.decision, LocateDecision::Target(t) if t.object_id == Some(5)),
+        "{a:?}"
+    );
+    // Toilet #2 was reached for subtask 0 and StatusMLLM did not confirm it: subtask 1's
+    // footstool comes first, though the other toilet fits subtask 0 better.
+    let reached = TargetMemoryEntry {
+        target_object: "Toilet".into(),
+        object_id: Some(2),
+        position_xz: [-2.0, 4.0],
+        feedback: TargetFeedback::Success,
+        subtask_index: 0,
+        step: 9,
+    };
+    let mut deferred = c.clone();
+    deferred.target_memory.push(reached.clone());
+    let a = b.locate(request(deferred)).await.unwrap();
+    assert_eq!(a.subtask_index, 1, "{}", a.reason);
+    assert!(
+        matches!(&a.decision, LocateDecision::Target(t) if t.object_class == "Footstool"),
+        "{a:?}"
+    );
+    // With no footstool known, exploration is for subtask 1, not the deferred subtask 0...
+    let mut exploring = c.clone();
+    exploring.object_memory.retain(|o| o.object_id == 2);
+    exploring.target_memory.push(reached.clone());
+    let a = b.locate(request(exploring)).await.unwrap();
+    assert!(matches!(a.decision, LocateDecision::Explore(_)), "{a:?}");
+    assert_eq!(a.subtask_index, 1, "{}", a.reason);
+    // ... and once subtask 1 is done, the deferred subtask's other toilet is chosen.
+    let mut last = c;
+    last.status[1] = true;
+    last.target_memory.push(reached);
+    let a = b.locate(request(last)).await.unwrap();
+    assert_eq!(a.subtask_index, 0, "{}", a.reason);
+    assert!(
+        matches!(&a.decision, LocateDecision::Target(t) if t.object_id == Some(5)),
+        "{a:?}"
+    );
+}
+
+#[tokio::test]
 async fn locate_explores_the_least_visited_direction_when_nothing_fits() {
     let b = model_or_skip!();
     // Only kitchen things seen, all towards +x (yaw 90); the agent faces +z.
