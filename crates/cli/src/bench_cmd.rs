@@ -8,6 +8,8 @@ use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use tpmddn_bench::Split;
+
+use crate::map_cmd::DetectorChoice;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::generate::split_path;
 use tpmddn_orchestrator::bench::{markdown, run_bench};
@@ -75,6 +77,12 @@ pub struct BenchArgs {
     /// split's ground-truth object types ranked first for each subtask. Reports name it.
     #[arg(long, value_enum, default_value = "embedded")]
     reasoner: ReasonerChoice,
+    /// The detector MASMap uses in every method: `gt` (the default; the simulator's instance
+    /// segmentation) or `noisy` (the seeded noisy detector `awm-noisy` uses: misses, false
+    /// positives, confusions, depth noise). The fast policy and StatusMLLM read the frame's
+    /// segmentation either way. Reports name it.
+    #[arg(long, value_enum, default_value = "gt")]
+    detector: DetectorChoice,
 }
 
 /// Which reasoner backend the methods use.
@@ -180,6 +188,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         if args.reasoner == ReasonerChoice::OracleTypes {
             spec.reasoner_backend = ORACLE_TYPES_BACKEND.to_string();
         }
+        spec.segmenter = args.detector.segmenter().to_string();
         let total = executor.resolve(&spec).await?.len() as u64 * u64::from(spec.repeats);
         let bar = ProgressBar::new(total * methods.len() as u64);
         bar.set_style(ProgressStyle::with_template(

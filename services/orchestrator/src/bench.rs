@@ -54,6 +54,9 @@ pub struct MethodReport {
 /// The reasoner backend of a run that names none.
 const DEFAULT_REASONER: &str = tpmddn_decision::embedded::BACKEND_NAME;
 
+/// The detector of a run that names none (the simulator's instance segmentation).
+const DEFAULT_DETECTOR: &str = "ground-truth";
+
 /// A finished benchmark.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BenchReport {
@@ -66,6 +69,9 @@ pub struct BenchReport {
     /// The reasoner backend every row used (`embedded` unless a run names another; rows of
     /// another backend are named `METHOD+BACKEND`).
     pub reasoner: String,
+    /// The detector MASMap used in every row (`ground-truth` unless a run names another;
+    /// `awm-noisy` uses the noisy one whatever this says).
+    pub detector: String,
     /// The rows, in the order run.
     pub methods: Vec<MethodReport>,
 }
@@ -100,6 +106,11 @@ pub async fn run_bench(
     } else {
         spec.reasoner_backend.clone()
     };
+    let detector = if spec.segmenter.is_empty() {
+        DEFAULT_DETECTOR.to_string()
+    } else {
+        spec.segmenter.clone()
+    };
     let mut rows = Vec::new();
     for s in specs {
         let started = Instant::now();
@@ -120,6 +131,7 @@ pub async fn run_bench(
         episodes: ids.len() as u32,
         concurrency,
         reasoner,
+        detector,
         methods: rows,
     })
 }
@@ -258,13 +270,24 @@ pub fn markdown(report: &BenchReport) -> String {
     for m in &report.methods {
         let _ = writeln!(s, "- `{}`: {}", m.name, m.description);
     }
-    let _ = writeln!(
-        s,
-        "\nMASMap uses the ground-truth detector (the simulator's instance segmentation) in every \
-         row except `awm-noisy`; the fast policy reads the same segmentation. `oracle` reads the \
-         scene's ground truth and is a reference, not an agent. {} episodes ran at once.",
-        report.concurrency
-    );
+    if report.detector == DEFAULT_DETECTOR {
+        let _ = writeln!(
+            s,
+            "\nMASMap uses the ground-truth detector (the simulator's instance segmentation) in \
+             every row except `awm-noisy`; the fast policy reads the same segmentation. `oracle` \
+             reads the scene's ground truth and is a reference, not an agent. {} episodes ran at \
+             once.",
+            report.concurrency
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "\nMASMap uses the `{}` detector in every row (not the ground-truth default); the \
+             fast policy and StatusMLLM read the frame's own segmentation. `oracle` reads the \
+             scene's ground truth and is a reference, not an agent. {} episodes ran at once.",
+            report.detector, report.concurrency
+        );
+    }
     if report.reasoner != DEFAULT_REASONER {
         let _ = writeln!(
             s,
@@ -276,4 +299,36 @@ pub fn markdown(report: &BenchReport) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(detector: &str, reasoner: &str) -> BenchReport {
+        BenchReport {
+            split: "test".into(),
+            episodes: 2,
+            concurrency: 4,
+            reasoner: reasoner.into(),
+            detector: detector.into(),
+            methods: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_report_names_the_detector_and_the_reasoner_it_ran_with() {
+        let plain = markdown(&report(DEFAULT_DETECTOR, DEFAULT_REASONER));
+        assert!(plain.contains("ground-truth detector"), "{plain}");
+        assert!(!plain.contains("`noisy` detector"), "{plain}");
+        assert!(!plain.contains("not the embedded default"), "{plain}");
+        let noisy = markdown(&report("noisy", DEFAULT_REASONER));
+        assert!(
+            noisy.contains("MASMap uses the `noisy` detector in every row"),
+            "{noisy}"
+        );
+        assert!(!noisy.contains("ground-truth detector (the simulator"), "{noisy}");
+        let oracle = markdown(&report(DEFAULT_DETECTOR, "oracle-types"));
+        assert!(oracle.contains("**Reasoner `oracle-types`"), "{oracle}");
+    }
 }
