@@ -327,7 +327,10 @@ mod tests {
             noisy.contains("MASMap uses the `noisy` detector in every row"),
             "{noisy}"
         );
-        assert!(!noisy.contains("ground-truth detector (the simulator"), "{noisy}");
+        assert!(
+            !noisy.contains("ground-truth detector (the simulator"),
+            "{noisy}"
+        );
         let oracle = markdown(&report(DEFAULT_DETECTOR, "oracle-types"));
         assert!(oracle.contains("**Reasoner `oracle-types`"), "{oracle}");
     }
