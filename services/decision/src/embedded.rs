@@ -89,9 +89,9 @@ pub struct EmbeddedConfig {
     /// after the other pending subtasks: its objects score this much less, and exploration is
     /// for the first pending subtask not so reached. 0 turns it off. The default, 1.0, puts
     /// such a subtask after every other (type scores are cosine similarities, below 1): with
-    /// it `awm` went from SR 44.5 to 45.0 on the val split and from 41.25 to 42.5 on the first
-    /// 400 train episodes (0.1 gave 45.5 and 42.0), and from 32.5 to 32.0 on test (checked
-    /// last): 324 of those 800 episodes succeed instead of 319.
+    /// it `awm` went from SR 44.5 to 45.0 on the val split (0.1 gave 45.5) and from 41.5 to
+    /// 42.75 on the first 400 train episodes, and from 32.5 to 32.0 on test (checked last):
+    /// 325 of those 800 episodes succeed instead of 320.
     pub reached_penalty: f32,
     /// StatusMLLM: detections covering less of the image than this are ignored. The default,
     /// 0.0005 (45 pixels of 300 × 300), keeps an apple or a remote control 1.5 m away (about
