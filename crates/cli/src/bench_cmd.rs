@@ -8,8 +8,6 @@ use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use tpmddn_bench::Split;
-
-use crate::map_cmd::DetectorChoice;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::generate::split_path;
 use tpmddn_orchestrator::bench::{markdown, run_bench};
@@ -21,6 +19,8 @@ use tpmddn_orchestrator::wiring::{
 };
 use tpmddn_orchestrator::{Method, RunExecutor};
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
+
+use crate::map_cmd::DetectorChoice;
 
 /// What to benchmark.
 #[derive(Debug, Args)]

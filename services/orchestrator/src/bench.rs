@@ -55,7 +55,7 @@ pub struct MethodReport {
 const DEFAULT_REASONER: &str = tpmddn_decision::embedded::BACKEND_NAME;
 
 /// The detector of a run that names none (the simulator's instance segmentation).
-const DEFAULT_DETECTOR: &str = "ground-truth";
+const DEFAULT_DETECTOR: &str = tpmddn_mapping::GROUND_TRUTH;
 
 /// A finished benchmark.
 #[derive(Debug, Clone, PartialEq, Serialize)]
