@@ -28,6 +28,7 @@
 //! [`crate::method::Method`]). Everything here talks to ports, so the same code runs in one
 //! process or against gRPC services.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -1401,42 +1402,145 @@ pub fn fill_unknown_near(grid: &mut PlanningGrid, stood: &[[f64; 2]], radius_m: 
     }
 }
 
+/// The navigable cell of `grid` under `pose`, (col, row); `None` off the grid or on another
+/// cell.
+fn navigable_cell_under(grid: &PlanningGrid, pose: AgentPose) -> Option<(usize, usize)> {
+    grid.geometry
+        .cell_of(pose.x, pose.z)
+        .filter(|&(c, r)| grid.get(c, r) == GridCell::Navigable)
+}
+
+/// The navigable 8-neighbours of cell (c, r) of `grid`, each with the cost of the step in
+/// tenths of a cell (10 to a side neighbour, 14 to a diagonal one).
+fn navigable_neighbours(grid: &PlanningGrid, (c, r): (usize, usize)) -> Vec<((usize, usize), u32)> {
+    let g = grid.geometry;
+    let (c, r) = (c as i64, r as i64);
+    (-1..=1)
+        .flat_map(|dr| (-1..=1).map(move |dc| (dc, dr)))
+        .filter(|&d| d != (0, 0))
+        .map(|(dc, dr)| (c + dc, r + dr, if dc != 0 && dr != 0 { 14 } else { 10 }))
+        .filter(|&(cc, rr, _)| cc >= 0 && rr >= 0)
+        .map(|(cc, rr, w)| ((cc as usize, rr as usize), w))
+        .filter(|&((cc, rr), _)| {
+            cc < g.cols && rr < g.rows && grid.get(cc, rr) == GridCell::Navigable
+        })
+        .collect()
+}
+
 /// The navigable cells of `grid` joined to the cell under `pose` by navigable cells (8-connected),
 /// as (col, row); empty when `pose` is not on a navigable cell.
 pub fn reachable_cells(grid: &PlanningGrid, pose: AgentPose) -> Vec<(usize, usize)> {
-    let g = grid.geometry;
-    let Some(start) = g
-        .cell_of(pose.x, pose.z)
-        .filter(|&(c, r)| grid.get(c, r) == GridCell::Navigable)
-    else {
+    let Some(start) = navigable_cell_under(grid, pose) else {
         return Vec::new();
     };
-    let neighbours = |&(c, r): &(usize, usize)| {
-        let (c, r) = (c as i64, r as i64);
-        (-1..=1)
-            .flat_map(move |dr| (-1..=1).map(move |dc| (c + dc, r + dr)))
-            .filter(|&(cc, rr)| cc >= 0 && rr >= 0 && (cc, rr) != (c, r))
-            .map(|(cc, rr)| (cc as usize, rr as usize))
-            .filter(|&(cc, rr)| {
-                cc < g.cols && rr < g.rows && grid.get(cc, rr) == GridCell::Navigable
-            })
-            .collect::<Vec<_>>()
-    };
-    pathfinding::directed::bfs::bfs_reach(start, neighbours).collect()
+    pathfinding::directed::bfs::bfs_reach(start, |&cell| {
+        navigable_neighbours(grid, cell).into_iter().map(|(n, _)| n)
+    })
+    .collect()
 }
 
+/// Path distances (metres, along 8-connected navigable cells, diagonals √2 cells) from the cell
+/// under `pose` to every navigable cell joined to it, by (col, row); empty when `pose` is not on
+/// a navigable cell.
+pub fn path_distances(grid: &PlanningGrid, pose: AgentPose) -> HashMap<(usize, usize), f64> {
+    let Some(start) = navigable_cell_under(grid, pose) else {
+        return HashMap::new();
+    };
+    let cell_m = grid.geometry.cell_m;
+    let mut out: HashMap<(usize, usize), f64> =
+        pathfinding::directed::dijkstra::dijkstra_all(&start, |&cell| {
+            navigable_neighbours(grid, cell)
+        })
+        .into_iter()
+        .map(|(cell, (_, cost))| (cell, f64::from(cost) / 10.0 * cell_m))
+        .collect();
+    out.insert(start, 0.0);
+    out
+}
+
+/// Fraction of the cells of `grid` within `radius_cells` (a square window) of (col, row) that
+/// are unknown, from the summed-area table `unknown_sums` of [`unknown_sums`].
+fn unknown_fraction(
+    unknown_sums: &[u32],
+    cols: usize,
+    rows: usize,
+    (c, r): (usize, usize),
+    radius_cells: usize,
+) -> f64 {
+    let (c0, r0) = (
+        c.saturating_sub(radius_cells),
+        r.saturating_sub(radius_cells),
+    );
+    let (c1, r1) = (
+        (c + radius_cells + 1).min(cols),
+        (r + radius_cells + 1).min(rows),
+    );
+    let at = |c: usize, r: usize| unknown_sums[r * (cols + 1) + c];
+    let n = at(c1, r1) + at(c0, r0) - at(c0, r1) - at(c1, r0);
+    f64::from(n) / ((c1 - c0) * (r1 - r0)) as f64
+}
+
+/// The summed-area table of `grid`'s unknown cells: (cols + 1) × (rows + 1), row-major, entry
+/// (c, r) counting the unknown cells of columns < c and rows < r.
+fn unknown_sums(grid: &PlanningGrid) -> Vec<u32> {
+    let g = grid.geometry;
+    let w = g.cols + 1;
+    let mut sums = vec![0u32; w * (g.rows + 1)];
+    for r in 0..g.rows {
+        let mut row = 0u32;
+        for c in 0..g.cols {
+            row += u32::from(grid.get(c, r) == GridCell::Unknown);
+            sums[(r + 1) * w + c + 1] = sums[r * w + c + 1] + row;
+        }
+    }
+    sums
+}
+
+/// Half the side of the window around a frontier cell in which [`explore_goal`] counts unknown
+/// cells, metres.
+pub const EXPLORE_GAIN_RADIUS_M: f64 = 1.0;
+
+/// Weight of the unknown fraction around a frontier cell in [`explore_goal`]'s score (the
+/// alignment with the heading weighs 2, each metre of path −0.1).
+pub const EXPLORE_GAIN_WEIGHT: f64 = 2.0;
+
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
-/// from `pose`: aligned with the heading, 1–8 m away, away from earlier exploration targets.
-/// World (x, z), metres; `None` when the grid has no frontier.
+/// from `pose`: aligned with the heading, opening on much unknown space (within
+/// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets. Frontiers
+/// reachable over known floor from the agent's cell are judged by their path distance (at least
+/// 1 m); when none is, every frontier 1–8 m away in a straight line is. World (x, z), metres;
+/// `None` when the grid has no frontier.
 pub fn explore_goal(
     grid: &PlanningGrid,
     pose: AgentPose,
     yaw_deg: f64,
     targets: &[TargetMemoryEntry],
 ) -> Option<[f64; 2]> {
+    let paths = path_distances(grid, pose);
+    best_frontier(grid, pose, yaw_deg, targets, |cell, _| {
+        paths.get(&cell).copied().filter(|&d| d >= 1.0)
+    })
+    .or_else(|| {
+        best_frontier(grid, pose, yaw_deg, targets, |_, straight| {
+            Some(straight).filter(|d| (1.0..=8.0).contains(d))
+        })
+    })
+}
+
+/// The frontier cell of `grid` with the best exploration score, `distance(cell, straight-line
+/// metres)` giving each cell's distance in metres or `None` to leave it out.
+fn best_frontier(
+    grid: &PlanningGrid,
+    pose: AgentPose,
+    yaw_deg: f64,
+    targets: &[TargetMemoryEntry],
+    distance: impl Fn((usize, usize), f64) -> Option<f64>,
+) -> Option<[f64; 2]> {
     let g = grid.geometry;
     let yaw = yaw_deg.to_radians();
     let dir = [yaw.sin(), yaw.cos()];
+    let sums = unknown_sums(grid);
+    let radius_cells = (EXPLORE_GAIN_RADIUS_M / g.cell_m).round().max(1.0) as usize;
     let mut best: Option<(f64, [f64; 2])> = None;
     for r in 1..g.rows.saturating_sub(1) {
         for c in 1..g.cols.saturating_sub(1) {
@@ -1451,16 +1555,22 @@ pub fn explore_goal(
             }
             let p = g.center_of(c, r);
             let (dx, dz) = (p[0] - pose.x, p[1] - pose.z);
-            let d = dx.hypot(dz);
-            if !(1.0..=8.0).contains(&d) {
+            let straight = dx.hypot(dz);
+            if straight < 1e-9 {
                 continue;
             }
-            let align = (dx * dir[0] + dz * dir[1]) / d;
+            let Some(d) = distance((c, r), straight) else {
+                continue;
+            };
+            let align = (dx * dir[0] + dz * dir[1]) / straight;
+            let gain = unknown_fraction(&sums, g.cols, g.rows, (c, r), radius_cells);
             let visited = targets
                 .iter()
                 .filter(|t| t.target_object == EXPLORE_TARGET)
                 .any(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]) < 1.0);
-            let score = align * 2.0 - 0.1 * d - if visited { 5.0 } else { 0.0 };
+            let score = align * 2.0 + EXPLORE_GAIN_WEIGHT * gain
+                - 0.1 * d
+                - if visited { 5.0 } else { 0.0 };
             if best.as_ref().is_none_or(|(s, _)| score > *s) {
                 best = Some((score, p));
             }
@@ -1626,5 +1736,67 @@ mod tests {
         // Standing on the wall or off the grid: nothing.
         assert!(reachable_cells(&grid, AgentPose::new(1.25, 0.25, 0.0)).is_empty());
         assert!(reachable_cells(&grid, AgentPose::new(-1.0, 0.25, 0.0)).is_empty());
+    }
+
+    /// A grid of 0.1 m cells, `cols` × `rows`, every cell `fill`.
+    fn grid_of(cols: usize, rows: usize, fill: GridCell) -> PlanningGrid {
+        let geometry = GridGeometry {
+            origin_xz: [0.0, 0.0],
+            cell_m: 0.1,
+            cols,
+            rows,
+        };
+        PlanningGrid::filled(geometry, fill).unwrap()
+    }
+
+    #[test]
+    fn path_distances_go_around_walls() {
+        // 30 × 10 cells; a wall at column 10 open only in row 9.
+        let mut grid = grid_of(30, 10, GridCell::Navigable);
+        for r in 0..9 {
+            grid.set(10, r, GridCell::Obstacle);
+        }
+        let d = path_distances(&grid, AgentPose::new(0.55, 0.05, 0.0));
+        // Straight along row 0 to (4, 0): 0.1 m a cell.
+        assert!((d[&(9, 0)] - 0.4).abs() < 1e-9, "{}", d[&(9, 0)]);
+        // Across the wall: up 9 rows (4 diagonal steps and 5 straight ones) and back down.
+        let across = d[&(11, 0)];
+        assert!(across > 1.5 && across < 2.5, "{across}");
+        assert!(!d.contains_key(&(10, 0)));
+        assert_eq!(d.len(), 30 * 10 - 9);
+        assert!(path_distances(&grid, AgentPose::new(1.05, 0.05, 0.0)).is_empty());
+    }
+
+    #[test]
+    fn exploration_heads_for_a_reachable_frontier_opening_on_unknown_space() {
+        // 60 × 40 cells of 0.1 m, all known floor; the agent at (1.0, 2.0) heading +x.
+        let agent = AgentPose::new(1.0, 2.0, 90.0);
+        let mut grid = grid_of(60, 40, GridCell::Navigable);
+        // A single unknown cell straight ahead, 3 m away (a pocket behind furniture), and a
+        // large unknown region off to the side (rows 0..8, x beyond 3 m): without the unknown
+        // space counted, the pocket's frontier is the better aligned and nearer.
+        grid.set(40, 20, GridCell::Unknown);
+        for r in 0..8 {
+            for c in 30..60 {
+                grid.set(c, r, GridCell::Unknown);
+            }
+        }
+        let goal = explore_goal(&grid, agent, 90.0, &[]).unwrap();
+        assert!(goal[1] < 1.0 && goal[0] > 3.0, "{goal:?}");
+
+        // Walled off at x = 2.5 m: nothing beyond is reachable, so a frontier on the agent's
+        // side is chosen although it lies behind the agent.
+        for r in 0..40 {
+            grid.set(25, r, GridCell::Obstacle);
+        }
+        for r in 15..25 {
+            grid.set(0, r, GridCell::Unknown);
+        }
+        let goal = explore_goal(&grid, agent, 90.0, &[]).unwrap();
+        assert!(goal[0] < 0.5, "{goal:?}");
+
+        // No frontier reachable, nor within 8 m: none.
+        let known = grid_of(60, 40, GridCell::Navigable);
+        assert_eq!(explore_goal(&known, agent, 90.0, &[]), None);
     }
 }
