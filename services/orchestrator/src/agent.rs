@@ -714,12 +714,14 @@ impl TempoAgent {
                     break;
                 }
                 PlanOutcome::NoPath(n) => {
-                    if n.reason == NoPathReason::NoAffordance
-                        && !target.explore
+                    if matches!(
+                        n.reason,
+                        NoPathReason::NoAffordance | NoPathReason::Unreachable
+                    ) && !target.explore
                         && let Some(plan) = self.approach_plan(pose, &target).await?
                     {
-                        // No floor known near the object yet: head for the known floor
-                        // nearest it, and look again from there.
+                        // No floor known near the object yet, or none joined to the agent's:
+                        // head for the known floor reachable nearest it, and look again from there.
                         self.follow(plan);
                         break;
                     }
@@ -1508,8 +1510,9 @@ pub const EXPLORE_GAIN_WEIGHT: f64 = 2.0;
 /// from `pose`: aligned with the heading, opening on much unknown space (within
 /// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets. Frontiers
 /// reachable over known floor from the agent's cell are judged by their path distance (at least
-/// 1 m); when none is, every frontier 1–8 m away in a straight line is. World (x, z), metres;
-/// `None` when the grid has no frontier.
+/// 1 m); when none is, every frontier 1–8 m away in a straight line is; with no frontier at all,
+/// the least visited reachable cell ([`least_visited_cell`]). World (x, z), metres; `None` when
+/// there is none of these.
 pub fn explore_goal(
     grid: &PlanningGrid,
     pose: AgentPose,
@@ -1525,6 +1528,41 @@ pub fn explore_goal(
             Some(straight).filter(|d| (1.0..=8.0).contains(d))
         })
     })
+    .or_else(|| least_visited_cell(grid, pose, yaw_deg, targets, &paths))
+}
+
+/// With no frontier left (the reachable floor all known): the reachable cell 1–4 m of path
+/// away that lies farthest from every target the agent has pursued (up to 3 m counted),
+/// preferring the heading `yaw_deg`, to look again from somewhere new. World (x, z), metres.
+fn least_visited_cell(
+    grid: &PlanningGrid,
+    pose: AgentPose,
+    yaw_deg: f64,
+    targets: &[TargetMemoryEntry],
+    paths: &HashMap<(usize, usize), f64>,
+) -> Option<[f64; 2]> {
+    let g = grid.geometry;
+    let yaw = yaw_deg.to_radians();
+    let dir = [yaw.sin(), yaw.cos()];
+    paths
+        .iter()
+        .filter(|&(_, &d)| (1.0..=4.0).contains(&d))
+        .map(|(&(c, r), &d)| {
+            let p = g.center_of(c, r);
+            let (dx, dz) = (p[0] - pose.x, p[1] - pose.z);
+            let align = (dx * dir[0] + dz * dir[1]) / dx.hypot(dz).max(1e-9);
+            let away = targets
+                .iter()
+                .map(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]))
+                .fold(3.0f64, f64::min);
+            (away + 0.5 * align - 0.1 * d, p)
+        })
+        .max_by(|a, b| {
+            a.0.total_cmp(&b.0)
+                .then(b.1[0].total_cmp(&a.1[0]))
+                .then(b.1[1].total_cmp(&a.1[1]))
+        })
+        .map(|(_, p)| p)
 }
 
 /// The frontier cell of `grid` with the best exploration score, `distance(cell, straight-line
@@ -1795,8 +1833,24 @@ mod tests {
         let goal = explore_goal(&grid, agent, 90.0, &[]).unwrap();
         assert!(goal[0] < 0.5, "{goal:?}");
 
-        // No frontier reachable, nor within 8 m: none.
+        // Every cell known: a reachable cell 1–4 m of path away at least 3 m from the target
+        // pursued 1 m ahead (so past it, ahead being preferred).
         let known = grid_of(60, 40, GridCell::Navigable);
-        assert_eq!(explore_goal(&known, agent, 90.0, &[]), None);
+        let pursued = TargetMemoryEntry {
+            target_object: "Sofa".into(),
+            object_id: Some(1),
+            position_xz: [2.0, 2.0],
+            feedback: TargetFeedback::Success,
+            subtask_index: 0,
+            step: 3,
+        };
+        let goal = explore_goal(&known, agent, 90.0, std::slice::from_ref(&pursued)).unwrap();
+        let from_agent = (goal[0] - agent.x).hypot(goal[1] - agent.z);
+        let from_pursued = (goal[0] - 2.0).hypot(goal[1] - 2.0);
+        assert!((0.9..=4.1).contains(&from_agent), "{goal:?}");
+        assert!(from_pursued >= 3.0, "{goal:?}");
+        // No navigable cell at all: none.
+        let unknown = grid_of(60, 40, GridCell::Unknown);
+        assert_eq!(explore_goal(&unknown, agent, 90.0, &[]), None);
     }
 }
