@@ -1502,9 +1502,13 @@ fn unknown_sums(grid: &PlanningGrid) -> Vec<u32> {
 /// cells, metres.
 pub const EXPLORE_GAIN_RADIUS_M: f64 = 1.0;
 
-/// Weight of the unknown fraction around a frontier cell in [`explore_goal`]'s score (the
-/// alignment with the heading weighs 2, each metre of path −0.1).
+/// Weight of the unknown fraction around a frontier cell in [`explore_goal`]'s score (each
+/// metre of path weighs −0.1).
 pub const EXPLORE_GAIN_WEIGHT: f64 = 2.0;
+
+/// Weight in [`explore_goal`]'s score of a frontier's alignment with the reasoner's heading (the
+/// cosine of the angle between them): a preference, below the unknown space it opens on.
+pub const EXPLORE_ALIGN_WEIGHT: f64 = 0.5;
 
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
 /// from `pose`: aligned with the heading, opening on much unknown space (within
@@ -1606,7 +1610,7 @@ fn best_frontier(
                 .iter()
                 .filter(|t| t.target_object == EXPLORE_TARGET)
                 .any(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]) < 1.0);
-            let score = align * 2.0 + EXPLORE_GAIN_WEIGHT * gain
+            let score = EXPLORE_ALIGN_WEIGHT * align + EXPLORE_GAIN_WEIGHT * gain
                 - 0.1 * d
                 - if visited { 5.0 } else { 0.0 };
             if best.as_ref().is_none_or(|(s, _)| score > *s) {
