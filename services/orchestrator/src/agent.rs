@@ -1502,21 +1502,24 @@ fn unknown_sums(grid: &PlanningGrid) -> Vec<u32> {
 /// cells, metres.
 pub const EXPLORE_GAIN_RADIUS_M: f64 = 1.0;
 
-/// Weight of the unknown fraction around a frontier cell in [`explore_goal`]'s score (each
-/// metre of path weighs −0.1).
+/// Weight of the unknown fraction around a frontier cell in [`explore_goal`]'s score.
 pub const EXPLORE_GAIN_WEIGHT: f64 = 2.0;
 
 /// Weight in [`explore_goal`]'s score of a frontier's alignment with the reasoner's heading (the
 /// cosine of the angle between them): a preference, below the unknown space it opens on.
 pub const EXPLORE_ALIGN_WEIGHT: f64 = 0.5;
 
+/// Cost in [`explore_goal`]'s scores of each metre between the agent and a candidate cell.
+pub const EXPLORE_COST_PER_M: f64 = 0.1;
+
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
 /// from `pose`: aligned with the heading, opening on much unknown space (within
-/// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets. Frontiers
-/// reachable over known floor from the agent's cell are judged by their path distance (at least
-/// 1 m); when none is, every frontier 1–8 m away in a straight line is; with no frontier at all,
-/// the least visited reachable cell ([`least_visited_cell`]). World (x, z), metres; `None` when
-/// there is none of these.
+/// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets. Frontiers are
+/// judged by their path over known floor from the agent's cell (at least 1 m; those not joined
+/// to it are left out); with none, the least visited reachable cell ([`least_visited_cell`]).
+/// Only when the agent does not stand on a navigable cell (no path from it is known) is every
+/// frontier 1–8 m away in a straight line a candidate. World (x, z), metres; `None` when there
+/// is none of these.
 pub fn explore_goal(
     grid: &PlanningGrid,
     pose: AgentPose,
@@ -1524,13 +1527,13 @@ pub fn explore_goal(
     targets: &[TargetMemoryEntry],
 ) -> Option<[f64; 2]> {
     let paths = path_distances(grid, pose);
+    if paths.is_empty() {
+        return best_frontier(grid, pose, yaw_deg, targets, |_, straight| {
+            Some(straight).filter(|d| (1.0..=8.0).contains(d))
+        });
+    }
     best_frontier(grid, pose, yaw_deg, targets, |cell, _| {
         paths.get(&cell).copied().filter(|&d| d >= 1.0)
-    })
-    .or_else(|| {
-        best_frontier(grid, pose, yaw_deg, targets, |_, straight| {
-            Some(straight).filter(|d| (1.0..=8.0).contains(d))
-        })
     })
     .or_else(|| least_visited_cell(grid, pose, yaw_deg, targets, &paths))
 }
@@ -1559,7 +1562,10 @@ fn least_visited_cell(
                 .iter()
                 .map(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]))
                 .fold(3.0f64, f64::min);
-            (away + 0.5 * align - 0.1 * d, p)
+            (
+                away + EXPLORE_ALIGN_WEIGHT * align - EXPLORE_COST_PER_M * d,
+                p,
+            )
         })
         .max_by(|a, b| {
             a.0.total_cmp(&b.0)
@@ -1611,7 +1617,7 @@ fn best_frontier(
                 .filter(|t| t.target_object == EXPLORE_TARGET)
                 .any(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]) < 1.0);
             let score = EXPLORE_ALIGN_WEIGHT * align + EXPLORE_GAIN_WEIGHT * gain
-                - 0.1 * d
+                - EXPLORE_COST_PER_M * d
                 - if visited { 5.0 } else { 0.0 };
             if best.as_ref().is_none_or(|(s, _)| score > *s) {
                 best = Some((score, p));
@@ -1853,6 +1859,18 @@ mod tests {
         let from_pursued = (goal[0] - 2.0).hypot(goal[1] - 2.0);
         assert!((0.9..=4.1).contains(&from_agent), "{goal:?}");
         assert!(from_pursued >= 3.0, "{goal:?}");
+        // Standing off the known floor (no path from there is known): frontiers by straight
+        // line, 1–8 m away.
+        let mut off = grid_of(60, 40, GridCell::Navigable);
+        off.set(10, 20, GridCell::Obstacle);
+        for r in 0..40 {
+            off.set(45, r, GridCell::Unknown);
+        }
+        let goal = explore_goal(&off, agent, 90.0, &[]).unwrap();
+        assert!(
+            (goal[0] - 4.45).abs() < 0.11 || (goal[0] - 4.65).abs() < 0.11,
+            "{goal:?}"
+        );
         // No navigable cell at all: none.
         let unknown = grid_of(60, 40, GridCell::Unknown);
         assert_eq!(explore_goal(&unknown, agent, 90.0, &[]), None);

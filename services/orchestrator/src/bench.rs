@@ -270,24 +270,23 @@ pub fn markdown(report: &BenchReport) -> String {
     for m in &report.methods {
         let _ = writeln!(s, "- `{}`: {}", m.name, m.description);
     }
-    if report.detector == DEFAULT_DETECTOR {
-        let _ = writeln!(
-            s,
-            "\nMASMap uses the ground-truth detector (the simulator's instance segmentation) in \
-             every row except `awm-noisy`; the fast policy reads the same segmentation. `oracle` \
-             reads the scene's ground truth and is a reference, not an agent. {} episodes ran at \
-             once.",
-            report.concurrency
-        );
+    let detector = if report.detector == DEFAULT_DETECTOR {
+        "MASMap uses the ground-truth detector (the simulator's instance segmentation) in every \
+         row except `awm-noisy`; the fast policy reads the same segmentation."
+            .to_string()
     } else {
-        let _ = writeln!(
-            s,
-            "\nMASMap uses the `{}` detector in every row (not the ground-truth default); the \
-             fast policy and StatusMLLM read the frame's own segmentation. `oracle` reads the \
-             scene's ground truth and is a reference, not an agent. {} episodes ran at once.",
-            report.detector, report.concurrency
-        );
-    }
+        format!(
+            "MASMap uses the `{}` detector in every row (not the ground-truth default); the fast \
+             policy and StatusMLLM read the frame's own segmentation.",
+            report.detector
+        )
+    };
+    let _ = writeln!(
+        s,
+        "\n{detector} `oracle` reads the scene's ground truth and is a reference, not an agent. {} \
+         episodes ran at once.",
+        report.concurrency
+    );
     if report.reasoner != DEFAULT_REASONER {
         let _ = writeln!(
             s,
