@@ -600,7 +600,8 @@ impl Inner {
             .filter(|d| d.area_fraction >= self.config.min_area_fraction)
             .collect();
         let last_target = context.target_memory.last();
-        let mut best: Option<(f32, u32, &Detection)> = None;
+        // Every pending subtask a detection in reach confirms, with its best detection.
+        let mut confirmed: Vec<(f32, u32, &Detection)> = Vec::new();
         for d in seen
             .iter()
             .filter(|d| d.distance_m <= self.config.success_distance_m)
@@ -621,27 +622,39 @@ impl Inner {
                     continue;
                 }
                 let adjusted = score + if targeted { 0.05 } else { 0.0 };
-                if best
-                    .as_ref()
-                    .is_none_or(|(b, bk, _)| adjusted > *b || (adjusted == *b && k < *bk))
-                {
-                    best = Some((adjusted, k, d));
+                match confirmed.iter_mut().find(|(_, ck, _)| *ck == k) {
+                    Some(c) if adjusted > c.0 => *c = (adjusted, k, d),
+                    Some(_) => {}
+                    None => confirmed.push((adjusted, k, d)),
                 }
             }
         }
+        // The best confirmation is the subtask completed; the others complete with it (one
+        // Done may satisfy several demands).
+        confirmed.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let best = confirmed.first().copied();
         let mut status = context.status.clone();
         match best {
             Some((_, k, d)) => {
-                status[k as usize] = true;
+                let mut reason = format!(
+                    "{} is in view {:.2} m away (within {:.2} m) and fits subtask {k} \"{}\"",
+                    d.object_type,
+                    d.distance_m,
+                    self.config.success_distance_m,
+                    context.subtasks[k as usize].text
+                );
+                for &(_, other, od) in &confirmed {
+                    status[other as usize] = true;
+                    if other != k {
+                        reason.push_str(&format!(
+                            "; {} {:.2} m away fits subtask {other} too",
+                            od.object_type, od.distance_m
+                        ));
+                    }
+                }
                 Ok(EmbeddedJudgement {
                     completed_subtask: Some(k),
-                    reason: format!(
-                        "{} is in view {:.2} m away (within {:.2} m) and fits subtask {k} \"{}\"",
-                        d.object_type,
-                        d.distance_m,
-                        self.config.success_distance_m,
-                        context.subtasks[k as usize].text
-                    ),
+                    reason,
                     status,
                 })
             }

@@ -392,6 +392,49 @@ async fn status_completes_a_subtask_only_when_a_fitting_object_is_close() {
     assert_eq!(unrelated.status, vec![false, false]);
 }
 
+#[tokio::test]
+async fn status_completes_every_subtask_one_view_satisfies() {
+    let b = model_or_skip!();
+    let c = context(
+        &["make a hot cup of coffee", "sit down and watch a film"],
+        vec![],
+    );
+    // A television on the left half and a mug on the right, both 1 m away.
+    let mut frame = frame_with("Television", 1.0);
+    frame.instance_types.insert(6, "Mug".to_string());
+    for row in 10..25usize {
+        for col in 22..29usize {
+            frame.instance[row * 30 + col] = 6;
+            frame.depth_m[row * 30 + col] = 1.0;
+        }
+    }
+    let both = b
+        .update_status(StatusRequest {
+            episode_id: "e".into(),
+            reasoner: ReasonerSpec::default(),
+            context: Some(c.clone()),
+            frame: frame.clone(),
+        })
+        .await
+        .unwrap();
+    assert_eq!(both.status, vec![true, true], "{}", both.reason);
+    assert!(both.completed_subtask.is_some(), "{}", both.reason);
+    // With the coffee already made, the same view completes only the film.
+    let mut later = c.clone();
+    later.status = vec![true, false];
+    let film = b
+        .update_status(StatusRequest {
+            episode_id: "e".into(),
+            reasoner: ReasonerSpec::default(),
+            context: Some(later),
+            frame,
+        })
+        .await
+        .unwrap();
+    assert_eq!(film.completed_subtask, Some(1), "{}", film.reason);
+    assert_eq!(film.status, vec![true, true]);
+}
+
 /// A 300 × 300 frame with a `side`-pixel square of `class` at `depth` metres.
 fn frame_with_small(class: &str, side: usize, depth: f32) -> Frame {
     let (w, h) = (300u32, 300u32);

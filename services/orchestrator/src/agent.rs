@@ -980,9 +980,7 @@ impl TempoAgent {
             repeat: self.repeat,
             judgement,
         });
-        if let Some(k) = judged.completed_subtask
-            && self.status.get(k as usize) == Some(&false)
-        {
+        for k in newly_done(&self.status, judged.completed_subtask, &judged.status) {
             self.set_done(k, step).await?;
         }
         Ok(self.choose(Action::Done, Tempo::Fast))
@@ -1373,6 +1371,24 @@ impl Agent for TempoAgent {
     }
 }
 
+/// The subtasks a StatusMLLM judgement completes, by index: the one it names first, then every
+/// other one its status marks done (one view may satisfy several demands); only those pending
+/// in `status` (the agent's status before the judgement), each once.
+pub fn newly_done(status: &[bool], completed: Option<u32>, judged_status: &[bool]) -> Vec<u32> {
+    let mut out: Vec<u32> = Vec::new();
+    let marked = judged_status
+        .iter()
+        .enumerate()
+        .filter(|&(_, &done)| done)
+        .map(|(i, _)| i as u32);
+    for k in completed.into_iter().chain(marked) {
+        if status.get(k as usize) == Some(&false) && !out.contains(&k) {
+            out.push(k);
+        }
+    }
+    out
+}
+
 /// Marks the unknown cells of `grid` within `radius_m` of any point of `stood` (x, z) as
 /// navigable; obstacles stay.
 pub fn fill_unknown_near(grid: &mut PlanningGrid, stood: &[[f64; 2]], radius_m: f64) {
@@ -1695,6 +1711,20 @@ mod tests {
             faced: true,
             via: None,
         }
+    }
+
+    #[test]
+    fn a_judgement_completes_every_pending_subtask_it_marks_done_named_one_first() {
+        // Subtask 1 named, 2 marked too, 0 done before (marked again): 1 then 2.
+        assert_eq!(
+            newly_done(&[true, false, false], Some(1), &[true, false, true]),
+            vec![1, 2]
+        );
+        // Nothing named, one marked.
+        assert_eq!(newly_done(&[false, false], None, &[false, true]), vec![1]);
+        // Named but already done, or out of range: nothing.
+        assert!(newly_done(&[true, false], Some(0), &[true, false]).is_empty());
+        assert!(newly_done(&[false], Some(3), &[false]).is_empty());
     }
 
     #[test]
