@@ -1374,7 +1374,7 @@ impl Agent for TempoAgent {
 /// The subtasks a StatusMLLM judgement completes, by index: the one it names first, then every
 /// other one its status marks done (one view may satisfy several demands); only those pending
 /// in `status` (the agent's status before the judgement), each once.
-pub fn newly_done(status: &[bool], completed: Option<u32>, judged_status: &[bool]) -> Vec<u32> {
+fn newly_done(status: &[bool], completed: Option<u32>, judged_status: &[bool]) -> Vec<u32> {
     let mut out: Vec<u32> = Vec::new();
     let marked = judged_status
         .iter()
