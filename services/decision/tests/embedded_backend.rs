@@ -345,6 +345,16 @@ async fn locate_explores_the_least_visited_direction_when_nothing_fits() {
     }
 }
 
+/// A StatusMLLM request on `context` judging `frame`, with the default reasoner.
+fn status_request(context: &EpisodeContext, frame: Frame) -> StatusRequest {
+    StatusRequest {
+        episode_id: "e".into(),
+        reasoner: ReasonerSpec::default(),
+        context: Some(context.clone()),
+        frame,
+    }
+}
+
 fn frame_with(class: &str, depth: f32) -> Frame {
     let (w, h) = (30u32, 30u32);
     let n = (w * h) as usize;
@@ -376,12 +386,7 @@ async fn status_completes_a_subtask_only_when_a_fitting_object_is_close() {
         &["make a hot cup of coffee", "sit down and watch a film"],
         vec![],
     );
-    let judge = |class: &str, depth: f32| StatusRequest {
-        episode_id: "e".into(),
-        reasoner: ReasonerSpec::default(),
-        context: Some(c.clone()),
-        frame: frame_with(class, depth),
-    };
+    let judge = |class: &str, depth: f32| status_request(&c, frame_with(class, depth));
     let near = b.update_status(judge("Television", 1.0)).await.unwrap();
     assert_eq!(near.completed_subtask, Some(1), "{}", near.reason);
     assert_eq!(near.status, vec![false, true]);
@@ -409,12 +414,7 @@ async fn status_completes_every_subtask_one_view_satisfies() {
         }
     }
     let both = b
-        .update_status(StatusRequest {
-            episode_id: "e".into(),
-            reasoner: ReasonerSpec::default(),
-            context: Some(c.clone()),
-            frame: frame.clone(),
-        })
+        .update_status(status_request(&c, frame.clone()))
         .await
         .unwrap();
     assert_eq!(both.status, vec![true, true], "{}", both.reason);
@@ -423,12 +423,7 @@ async fn status_completes_every_subtask_one_view_satisfies() {
     let mut later = c.clone();
     later.status = vec![true, false];
     let film = b
-        .update_status(StatusRequest {
-            episode_id: "e".into(),
-            reasoner: ReasonerSpec::default(),
-            context: Some(later),
-            frame,
-        })
+        .update_status(status_request(&later, frame))
         .await
         .unwrap();
     assert_eq!(film.completed_subtask, Some(1), "{}", film.reason);
@@ -459,12 +454,7 @@ fn frame_with_small(class: &str, side: usize, depth: f32) -> Frame {
 async fn status_confirms_a_subtask_only_with_its_best_fitting_type() {
     let b = model_or_skip!();
     let c = context(&["sit down and watch a film"], vec![]);
-    let judge = |class: &str| StatusRequest {
-        episode_id: "e".into(),
-        reasoner: ReasonerSpec::default(),
-        context: Some(c.clone()),
-        frame: frame_with(class, 1.0),
-    };
+    let judge = |class: &str| status_request(&c, frame_with(class, 1.0));
     // BreakLLM lists a laptop among the film's candidates (second, after the television),
     // but only the best fit confirms the subtask: at a laptop the agent keeps looking.
     let laptop = b.update_status(judge("Laptop")).await.unwrap();
@@ -477,12 +467,7 @@ async fn status_confirms_a_subtask_only_with_its_best_fitting_type() {
 async fn status_sees_a_small_object_close_by_but_not_a_speck() {
     let b = model_or_skip!();
     let c = context(&["have a piece of fruit for a snack"], vec![]);
-    let judge = |side: usize| StatusRequest {
-        episode_id: "e".into(),
-        reasoner: ReasonerSpec::default(),
-        context: Some(c.clone()),
-        frame: frame_with_small("Apple", side, 1.2),
-    };
+    let judge = |side: usize| status_request(&c, frame_with_small("Apple", side, 1.2));
     // An 8 cm apple 1.2 m away spans about 10 pixels: 64 pixels here.
     let apple = b.update_status(judge(8)).await.unwrap();
     assert_eq!(apple.completed_subtask, Some(0), "{}", apple.reason);

@@ -1371,22 +1371,16 @@ impl Agent for TempoAgent {
     }
 }
 
-/// The subtasks a StatusMLLM judgement completes, by index: the one it names first, then every
-/// other one its status marks done (one view may satisfy several demands); only those pending
-/// in `status` (the agent's status before the judgement), each once.
+/// The subtasks a StatusMLLM judgement completes, in index order: those pending in `status`
+/// (the agent's status before the judgement) that the judgement names or its status marks done
+/// (one view may satisfy several demands).
 fn newly_done(status: &[bool], completed: Option<u32>, judged_status: &[bool]) -> Vec<u32> {
-    let mut out: Vec<u32> = Vec::new();
-    let marked = judged_status
-        .iter()
-        .enumerate()
-        .filter(|&(_, &done)| done)
-        .map(|(i, _)| i as u32);
-    for k in completed.into_iter().chain(marked) {
-        if status.get(k as usize) == Some(&false) && !out.contains(&k) {
-            out.push(k);
-        }
-    }
-    out
+    (0..status.len() as u32)
+        .filter(|&k| {
+            !status[k as usize]
+                && (completed == Some(k) || judged_status.get(k as usize) == Some(&true))
+        })
+        .collect()
 }
 
 /// Marks the unknown cells of `grid` within `radius_m` of any point of `stood` (x, z) as
@@ -1565,15 +1559,13 @@ fn least_visited_cell(
     paths: &HashMap<(usize, usize), f64>,
 ) -> Option<[f64; 2]> {
     let g = grid.geometry;
-    let yaw = yaw_deg.to_radians();
-    let dir = [yaw.sin(), yaw.cos()];
+    let dir = AgentPose { yaw_deg, ..pose }.forward_xz();
     paths
         .iter()
         .filter(|&(_, &d)| (1.0..=4.0).contains(&d))
         .map(|(&(c, r), &d)| {
             let p = g.center_of(c, r);
-            let (dx, dz) = (p[0] - pose.x, p[1] - pose.z);
-            let align = (dx * dir[0] + dz * dir[1]) / dx.hypot(dz).max(1e-9);
+            let align = alignment(dir, pose, p);
             let away = targets
                 .iter()
                 .map(|t| (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]))
@@ -1591,6 +1583,13 @@ fn least_visited_cell(
         .map(|(_, p)| p)
 }
 
+/// The cosine of the angle between the heading `dir` (unit, x–z) and the direction from `pose`
+/// to `p` (world x, z, metres); 0 when `p` is at the pose.
+fn alignment(dir: [f64; 2], pose: AgentPose, p: [f64; 2]) -> f64 {
+    let (dx, dz) = (p[0] - pose.x, p[1] - pose.z);
+    (dx * dir[0] + dz * dir[1]) / dx.hypot(dz).max(1e-9)
+}
+
 /// The frontier cell of `grid` with the best exploration score, `distance(cell, straight-line
 /// metres)` giving each cell's distance in metres or `None` to leave it out.
 fn best_frontier(
@@ -1601,8 +1600,7 @@ fn best_frontier(
     distance: impl Fn((usize, usize), f64) -> Option<f64>,
 ) -> Option<[f64; 2]> {
     let g = grid.geometry;
-    let yaw = yaw_deg.to_radians();
-    let dir = [yaw.sin(), yaw.cos()];
+    let dir = AgentPose { yaw_deg, ..pose }.forward_xz();
     let sums = unknown_sums(grid);
     let radius_cells = (EXPLORE_GAIN_RADIUS_M / g.cell_m).round().max(1.0) as usize;
     let mut best: Option<(f64, [f64; 2])> = None;
@@ -1626,7 +1624,7 @@ fn best_frontier(
             let Some(d) = distance((c, r), straight) else {
                 continue;
             };
-            let align = (dx * dir[0] + dz * dir[1]) / straight;
+            let align = alignment(dir, pose, p);
             let gain = unknown_fraction(&sums, g.cols, g.rows, (c, r), radius_cells);
             let visited = targets
                 .iter()
@@ -1714,11 +1712,16 @@ mod tests {
     }
 
     #[test]
-    fn a_judgement_completes_every_pending_subtask_it_marks_done_named_one_first() {
-        // Subtask 1 named, 2 marked too, 0 done before (marked again): 1 then 2.
+    fn a_judgement_completes_every_pending_subtask_it_names_or_marks_done() {
+        // Subtask 2 named, 1 marked too, 0 done before (marked again): 1 and 2.
         assert_eq!(
-            newly_done(&[true, false, false], Some(1), &[true, false, true]),
+            newly_done(&[true, false, false], Some(2), &[true, true, true]),
             vec![1, 2]
+        );
+        // Named without its status marked (a backend's slip): still completed.
+        assert_eq!(
+            newly_done(&[false, false], Some(0), &[false, false]),
+            vec![0]
         );
         // Nothing named, one marked.
         assert_eq!(newly_done(&[false, false], None, &[false, true]), vec![1]);
