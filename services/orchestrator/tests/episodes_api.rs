@@ -19,6 +19,7 @@ use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
+use tpmddn_orchestrator::api::model::RunEventKind;
 use tpmddn_orchestrator::api::rest::rest_router;
 use tpmddn_orchestrator::executor::{
     Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
@@ -1060,6 +1061,76 @@ async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_goes_on() {
     assert_eq!(failed.error.as_ref().unwrap().kind, "Unavailable");
     let m = got.metrics.unwrap();
     assert_eq!(m.episodes, 2, "the failed episode is not scored");
+}
+
+/// A watcher that joins at any moment of a run counts every episode exactly once: either in
+/// its first event's `episodes_done` or as an `episode_finished` event after it (CI once saw
+/// one episode in both, when a watcher read the run between the episode being stored and
+/// announced).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_watcher_counts_each_episode_once_whenever_it_joins() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = store_at(&dir.path().join("watch.db")).await;
+    let manager = RunManager::start(store, Arc::new(TestDoubleExecutor::new(20)))
+        .await
+        .unwrap();
+    let run = manager
+        .submit(tpmddn_orchestrator::api::model::SubmitRun {
+            dataset: Some(tpmddn_orchestrator::api::model::DatasetSelection {
+                split: "test".into(),
+                ..Default::default()
+            }),
+            agent: tpmddn_orchestrator::api::model::AgentSpecBody {
+                method: "random".into(),
+                ..Default::default()
+            },
+            repeats: 3,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let total = 60;
+    let mut watchers = Vec::new();
+    loop {
+        let mut rx = manager.watch(&run.run_id, false).await.unwrap();
+        watchers.push(tokio::spawn(async move {
+            let mut events = Vec::new();
+            while let Some(e) = rx.recv().await {
+                events.push(e);
+            }
+            events
+        }));
+        if manager
+            .get(&run.run_id, false)
+            .await
+            .unwrap()
+            .state
+            .is_terminal()
+        {
+            break;
+        }
+        tokio::task::yield_now().await;
+    }
+    assert!(watchers.len() > 1, "the run ended before a second watcher");
+    for (i, watcher) in watchers.into_iter().enumerate() {
+        let events = watcher.await.unwrap();
+        let RunEventKind::Run(first) = &events[0].event else {
+            panic!(
+                "watcher {i}: the first event is not the run: {:?}",
+                events[0]
+            );
+        };
+        let finished = events
+            .iter()
+            .filter(|e| matches!(e.event, RunEventKind::EpisodeFinished(_)))
+            .count();
+        assert_eq!(
+            first.episodes_done as usize + finished,
+            total,
+            "watcher {i} joined at {} episodes done and saw {finished} finish",
+            first.episodes_done
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

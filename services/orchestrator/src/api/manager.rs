@@ -67,6 +67,10 @@ struct RunChannel {
     /// The last sequence number handed out; events are sent while it is locked, so they
     /// reach receivers in sequence order.
     sequence: Mutex<u64>,
+    /// Held across "store an ended episode, announce it" and across a watcher's "subscribe,
+    /// read the run": a watcher's snapshot then counts an episode exactly when its
+    /// `episode_finished` event does not reach that watcher (never both, never neither).
+    publish: tokio::sync::Mutex<()>,
     cancelled: AtomicBool,
     cancel: Notify,
 }
@@ -320,13 +324,16 @@ impl RunManager {
     ) -> Result<mpsc::Receiver<RunEvent>, CoreError> {
         self.inner.store.get_run(run_id).await?;
         let channel = self.inner.channel(run_id);
+        let publishing = channel.publish.lock().await;
         let (mut rx, first) = {
             let mut seq = lock(&channel.sequence);
             *seq += 1;
             (channel.tx.subscribe(), *seq)
         };
-        // Read after subscribing: whatever happens from here on reaches `rx`.
+        // Read after subscribing: whatever happens from here on reaches `rx`; and with no
+        // episode between being stored and being announced.
         let row = self.inner.store.get_run(run_id).await?;
+        drop(publishing);
         let snapshot = RunEvent {
             run_id: run_id.to_string(),
             sequence: first,
@@ -428,6 +435,7 @@ impl Inner {
             Arc::new(RunChannel {
                 tx: broadcast::channel(EVENT_BUFFER).0,
                 sequence: Mutex::new(0),
+                publish: tokio::sync::Mutex::new(()),
                 cancelled: AtomicBool::new(false),
                 cancel: Notify::new(),
             })
@@ -538,6 +546,7 @@ async fn drive(inner: &Inner, run_id: &str) -> Result<(), CoreError> {
                 .and_then(|i| i.checked_mul(repeats))
                 .and_then(|o| o.checked_add(repeat))
                 .unwrap_or(u32::MAX);
+            let publishing = channel.publish.lock().await;
             inner
                 .store
                 .put_episode_result(EpisodeResultRow {
@@ -553,6 +562,7 @@ async fn drive(inner: &Inner, run_id: &str) -> Result<(), CoreError> {
                 run_id,
                 RunEventKind::EpisodeFinished(Box::new(EpisodeRecordView::from(&run))),
             );
+            drop(publishing);
             runs.push(run);
             let metrics = metrics_of(&runs);
             inner
