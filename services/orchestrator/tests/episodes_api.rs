@@ -19,7 +19,7 @@ use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
-use tpmddn_orchestrator::api::model::RunEventKind;
+use tpmddn_orchestrator::api::model::{AgentSpecBody, DatasetSelection, RunEventKind, SubmitRun};
 use tpmddn_orchestrator::api::rest::rest_router;
 use tpmddn_orchestrator::executor::{
     Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
@@ -1063,6 +1063,24 @@ async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_goes_on() {
     assert_eq!(m.episodes, 2, "the failed episode is not scored");
 }
 
+/// A REST-model submission of the `random` method on split `test`: the given episodes (all
+/// when empty), each `repeats` times (0: the default, once).
+fn random_run(episode_ids: Vec<String>, repeats: u32) -> SubmitRun {
+    SubmitRun {
+        dataset: Some(DatasetSelection {
+            split: "test".into(),
+            episode_ids,
+            limit: 0,
+        }),
+        agent: AgentSpecBody {
+            method: "random".into(),
+            ..Default::default()
+        },
+        repeats,
+        ..Default::default()
+    }
+}
+
 /// A watcher that joins at any moment of a run counts every episode exactly once: either in
 /// its first event's `episodes_done` or as an `episode_finished` event after it (CI once saw
 /// one episode in both, when a watcher read the run between the episode being stored and
@@ -1074,21 +1092,7 @@ async fn every_watcher_counts_each_episode_once_whenever_it_joins() {
     let manager = RunManager::start(store, Arc::new(TestDoubleExecutor::new(20)))
         .await
         .unwrap();
-    let run = manager
-        .submit(tpmddn_orchestrator::api::model::SubmitRun {
-            dataset: Some(tpmddn_orchestrator::api::model::DatasetSelection {
-                split: "test".into(),
-                ..Default::default()
-            }),
-            agent: tpmddn_orchestrator::api::model::AgentSpecBody {
-                method: "random".into(),
-                ..Default::default()
-            },
-            repeats: 3,
-            ..Default::default()
-        })
-        .await
-        .unwrap();
+    let run = manager.submit(random_run(Vec::new(), 3)).await.unwrap();
     let total = 60;
     let mut watchers = Vec::new();
     loop {
@@ -1176,32 +1180,9 @@ async fn restart_case(url: &str) {
     let manager = RunManager::start(store.clone(), Arc::new(first))
         .await
         .unwrap();
-    let body = tpmddn_orchestrator::api::model::SubmitRun {
-        dataset: Some(tpmddn_orchestrator::api::model::DatasetSelection {
-            split: "test".into(),
-            ..Default::default()
-        }),
-        agent: tpmddn_orchestrator::api::model::AgentSpecBody {
-            method: "random".into(),
-            ..Default::default()
-        },
-        repeats: 2,
-        ..Default::default()
-    };
-    let run = manager.submit(body).await.unwrap();
+    let run = manager.submit(random_run(Vec::new(), 2)).await.unwrap();
     let queued = manager
-        .submit(tpmddn_orchestrator::api::model::SubmitRun {
-            dataset: Some(tpmddn_orchestrator::api::model::DatasetSelection {
-                split: "test".into(),
-                episode_ids: vec!["ep-3".into()],
-                limit: 0,
-            }),
-            agent: tpmddn_orchestrator::api::model::AgentSpecBody {
-                method: "random".into(),
-                ..Default::default()
-            },
-            ..Default::default()
-        })
+        .submit(random_run(vec!["ep-3".into()], 0))
         .await
         .unwrap();
     for _ in 0..1000 {
