@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use serde::Serialize;
-use tpmddn_bench::record::Metrics;
+use tpmddn_bench::record::{EpisodeRecord, Metrics};
 use tpmddn_core::CoreError;
 
 use crate::executor::{EpisodeRun, RunExecutor, RunSpec};
@@ -74,6 +74,112 @@ pub struct BenchReport {
     pub detector: String,
     /// The rows, in the order run.
     pub methods: Vec<MethodReport>,
+    /// `awm` against every other row but `oracle`, episode by episode (empty when `awm` did
+    /// not run).
+    pub comparisons: Vec<PairedComparison>,
+    /// The non-oracle baseline with the highest SR (`ddn-like`, `instructnav-like`,
+    /// `moddn-like` or `random`; `None` when none ran): the margin the paper reports is
+    /// AWMSystem's over it.
+    pub best_baseline: Option<String>,
+}
+
+/// One row against another on the same episodes: the paired difference in success.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedComparison {
+    /// The reference row's name (`awm`).
+    pub reference: String,
+    /// The other row's name.
+    pub other: String,
+    /// Episodes in both rows (same episode id and repeat).
+    pub episodes: u32,
+    /// Of those, episodes only the reference succeeded in.
+    pub only_reference: u32,
+    /// Of those, episodes only the other row succeeded in.
+    pub only_other: u32,
+    /// SR of the reference minus SR of the other over those episodes, percentage points.
+    pub sr_difference: f64,
+    /// 95% interval of `sr_difference`, percentage points: the mean of the per-episode
+    /// differences (1, 0 or -1) ± 1.96 of its standard errors (a normal approximation;
+    /// `None` with fewer than two episodes).
+    pub sr_difference_ci95: Option<[f64; 2]>,
+}
+
+/// `reference` (named `reference_name`) against `other` on the episodes both ran.
+pub fn paired_comparison(
+    reference_name: &str,
+    reference: &[EpisodeRecord],
+    other_name: &str,
+    other: &[EpisodeRecord],
+) -> PairedComparison {
+    let others: BTreeMap<(&str, u32), bool> = other
+        .iter()
+        .map(|r| ((r.episode_id.as_str(), r.repeat), r.success))
+        .collect();
+    let differences: Vec<f64> = reference
+        .iter()
+        .filter_map(|r| {
+            others
+                .get(&(r.episode_id.as_str(), r.repeat))
+                .map(|&o| f64::from(u8::from(r.success)) - f64::from(u8::from(o)))
+        })
+        .collect();
+    let n = differences.len();
+    let mean = differences.iter().sum::<f64>() / n.max(1) as f64;
+    let ci95 = (n >= 2).then(|| {
+        let variance = differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let half = 1.96 * (variance / n as f64).sqrt();
+        [(mean - half) * 100.0, (mean + half) * 100.0]
+    });
+    let count = |v: f64| differences.iter().filter(|&&d| d == v).count() as u32;
+    PairedComparison {
+        reference: reference_name.to_string(),
+        other: other_name.to_string(),
+        episodes: n as u32,
+        only_reference: count(1.0),
+        only_other: count(-1.0),
+        sr_difference: mean * 100.0,
+        sr_difference_ci95: ci95,
+    }
+}
+
+/// `awm`'s comparisons with every other row but `oracle`, and the best non-oracle baseline.
+fn compare_rows(
+    rows: &[MethodReport],
+    records: &[(Method, Vec<EpisodeRecord>)],
+) -> (Vec<PairedComparison>, Option<String>) {
+    let baseline = |m: Method| {
+        matches!(
+            m,
+            Method::DdnLike | Method::InstructNavLike | Method::MoDdnLike | Method::Random
+        )
+    };
+    let best_baseline = rows
+        .iter()
+        .zip(records)
+        .filter(|(_, (m, _))| baseline(*m))
+        .fold(None::<&MethodReport>, |best, (row, _)| match best {
+            Some(b) if b.sr >= row.sr => Some(b),
+            _ => Some(row),
+        })
+        .map(|row| row.name.clone());
+    let Some(reference) = records.iter().position(|(m, _)| *m == Method::Awm) else {
+        return (Vec::new(), best_baseline);
+    };
+    let comparisons = rows
+        .iter()
+        .zip(records)
+        .enumerate()
+        .filter(|(i, (_, (m, _)))| *i != reference && *m != Method::Oracle)
+        .map(|(_, (row, (_, other)))| {
+            paired_comparison(
+                &rows[reference].name,
+                &records[reference].1,
+                &row.name,
+                other,
+            )
+        })
+        .collect();
+    (comparisons, best_baseline)
 }
 
 /// Runs `spec` (its method replaced by each of `methods`) with `concurrency` episodes at once;
@@ -112,6 +218,7 @@ pub async fn run_bench(
         spec.segmenter.clone()
     };
     let mut rows = Vec::new();
+    let mut records = Vec::new();
     for s in specs {
         let started = Instant::now();
         let outcomes =
@@ -125,7 +232,12 @@ pub async fn run_bench(
             row.name = format!("{}+{reasoner}", row.name);
         }
         rows.push(row);
+        records.push((
+            s.method,
+            outcomes.iter().map(|o| o.run.record.clone()).collect(),
+        ));
     }
+    let (comparisons, best_baseline) = compare_rows(&rows, &records);
     Ok(BenchReport {
         split,
         episodes: ids.len() as u32,
@@ -133,6 +245,8 @@ pub async fn run_bench(
         reasoner,
         detector,
         methods: rows,
+        comparisons,
+        best_baseline,
     })
 }
 
@@ -287,6 +401,7 @@ pub fn markdown(report: &BenchReport) -> String {
          episodes ran at once.",
         report.concurrency
     );
+    comparisons_markdown(&mut s, report);
     if report.reasoner != DEFAULT_REASONER {
         let _ = writeln!(
             s,
@@ -298,6 +413,41 @@ pub fn markdown(report: &BenchReport) -> String {
         );
     }
     s
+}
+
+/// The paired comparisons as a Markdown table (nothing when there are none).
+fn comparisons_markdown(s: &mut String, report: &BenchReport) {
+    let Some(first) = report.comparisons.first() else {
+        return;
+    };
+    let reference = &first.reference;
+    let _ = writeln!(
+        s,
+        "\n## `{reference}` against each row, episode by episode\n\n\
+         | Against | SR difference (points) | 95% interval | only `{reference}` succeeded | only it succeeded | episodes |\n\
+         |---|---:|---:|---:|---:|---:|"
+    );
+    for c in &report.comparisons {
+        let interval = c.sr_difference_ci95.map_or("–".to_string(), |[lo, hi]| {
+            format!("{lo:+.1} to {hi:+.1}")
+        });
+        let best = if report.best_baseline.as_deref() == Some(c.other.as_str()) {
+            " (best baseline)"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            s,
+            "| `{}`{best} | {:+.1} | {interval} | {} | {} | {} |",
+            c.other, c.sr_difference, c.only_reference, c.only_other, c.episodes
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nEach episode's success (1 or 0) of `{reference}` minus that of the other row on the \
+         same episode; the interval is the mean difference ± 1.96 standard errors (a normal \
+         approximation). The best baseline is the non-oracle baseline with the highest SR."
+    );
 }
 
 #[cfg(test)]
@@ -312,7 +462,116 @@ mod tests {
             reasoner: reasoner.into(),
             detector: detector.into(),
             methods: Vec::new(),
+            comparisons: Vec::new(),
+            best_baseline: None,
         }
+    }
+
+    /// Records of `agent` on episodes `ep-0`... (repeat 0), succeeding where `successes` is 1.
+    fn records(agent: &str, successes: &[u8]) -> Vec<EpisodeRecord> {
+        successes
+            .iter()
+            .enumerate()
+            .map(|(i, &ok)| {
+                let mut r = EpisodeRecord::unscored(&format!("ep-{i}"), None, agent, 0, 50);
+                r.success = ok == 1;
+                r
+            })
+            .collect()
+    }
+
+    fn row(method: Method, sr: f64) -> MethodReport {
+        MethodReport {
+            name: method.name().to_string(),
+            description: method.description().to_string(),
+            episodes: 10,
+            errors: 0,
+            sr,
+            isr: sr,
+            ispl: sr,
+            stl: None,
+            mean_steps: 0.0,
+            seconds_per_episode: 0.0,
+            reasoner_calls_per_episode: 0.0,
+            reasoner_tokens_per_episode: 0.0,
+            slow_rounds_per_episode: 0.0,
+            slow_time_share: 0.0,
+            total_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_paired_comparison_counts_discordant_episodes_and_bounds_the_difference() {
+        // Differences 0,1,0,1,0,-1,0,0,1,0: mean 0.2, sample variance 3.6 / 9 = 0.4, standard
+        // error sqrt(0.4 / 10) = 0.2, so 20 ± 39.2 points.
+        let awm = records("awm", &[1, 1, 1, 1, 0, 0, 1, 0, 1, 1]);
+        let mut other = records("random", &[1, 0, 1, 0, 0, 1, 1, 0, 0, 1]);
+        // Not paired: another repeat of an episode, and an episode awm did not run.
+        let mut extra = EpisodeRecord::unscored("ep-0", None, "random", 1, 50);
+        extra.success = true;
+        other.push(extra);
+        other.push(EpisodeRecord::unscored("ep-99", None, "random", 0, 50));
+        let c = paired_comparison("awm", &awm, "random", &other);
+        assert_eq!(c.episodes, 10);
+        assert_eq!((c.only_reference, c.only_other), (3, 1));
+        assert!((c.sr_difference - 20.0).abs() < 1e-9, "{c:?}");
+        let [lo, hi] = c.sr_difference_ci95.unwrap();
+        assert!(
+            (lo + 19.2).abs() < 1e-9 && (hi - 59.2).abs() < 1e-9,
+            "{c:?}"
+        );
+        // Identical rows: no difference and no spread.
+        let same = paired_comparison("awm", &awm, "awm", &awm);
+        assert_eq!(same.sr_difference, 0.0);
+        assert_eq!(same.sr_difference_ci95, Some([0.0, 0.0]));
+        // One episode: no interval.
+        assert_eq!(
+            paired_comparison("awm", &awm[..1], "random", &other[..1]).sr_difference_ci95,
+            None
+        );
+    }
+
+    #[test]
+    fn awm_is_compared_with_every_row_but_the_oracle_and_the_best_baseline_is_named() {
+        let methods = [
+            (Method::Random, 10.0, vec![0, 0, 0, 1]),
+            (Method::Awm, 50.0, vec![1, 1, 0, 0]),
+            (Method::Oracle, 100.0, vec![1, 1, 1, 1]),
+            (Method::InstructNavLike, 25.0, vec![1, 0, 0, 0]),
+            (Method::AwmNoStatus, 75.0, vec![1, 1, 1, 0]),
+        ];
+        let rows: Vec<MethodReport> = methods.iter().map(|(m, sr, _)| row(*m, *sr)).collect();
+        let recs: Vec<(Method, Vec<EpisodeRecord>)> = methods
+            .iter()
+            .map(|(m, _, ok)| (*m, records(m.name(), ok)))
+            .collect();
+        let (comparisons, best) = compare_rows(&rows, &recs);
+        let against: Vec<&str> = comparisons.iter().map(|c| c.other.as_str()).collect();
+        assert_eq!(against, ["random", "instructnav-like", "awm-no-status"]);
+        assert!(comparisons.iter().all(|c| c.reference == "awm"));
+        assert_eq!(
+            best.as_deref(),
+            Some("instructnav-like"),
+            "ablations are not baselines"
+        );
+        assert_eq!(comparisons[1].sr_difference, 25.0);
+        let mut report = report(DEFAULT_DETECTOR, DEFAULT_REASONER);
+        report.comparisons = comparisons;
+        report.best_baseline = best;
+        let md = markdown(&report);
+        assert!(
+            md.contains("| `instructnav-like` (best baseline) | +25.0 |"),
+            "{md}"
+        );
+        assert!(md.contains("| `random` | +25.0 |"), "{md}");
+        // Without awm there is nothing to compare, but the best baseline is still named.
+        let (none, best) = compare_rows(&rows[..1], &recs[..1]);
+        assert!(none.is_empty());
+        assert_eq!(best.as_deref(), Some("random"));
+        assert!(
+            !markdown(&self::report(DEFAULT_DETECTOR, DEFAULT_REASONER))
+                .contains("episode by episode")
+        );
     }
 
     #[test]
