@@ -123,6 +123,19 @@ impl DecisionService {
     }
 
     /// The fallback to use after `error` from backend `used`, if any.
+    /// The fallback backend to retry on when `first` (backend `used`'s answer) failed in a
+    /// way the fallback covers; `None` when it succeeded or the error stands.
+    fn fallback_after<T>(
+        &self,
+        used: &str,
+        first: &Result<T, CoreError>,
+    ) -> Option<Arc<dyn Reasoner>> {
+        first
+            .as_ref()
+            .err()
+            .and_then(|e| self.fallback_for(used, e))
+    }
+
     fn fallback_for(&self, used: &str, error: &CoreError) -> Option<Arc<dyn Reasoner>> {
         let name = self.fallback.as_deref()?;
         if name == used || error.kind.is_client_error() {
@@ -176,22 +189,18 @@ impl BreakLlm for DecisionService {
             )));
         }
         let (name, backend) = self.backend(&request.reasoner)?;
-        match backend.decompose(request.clone()).await {
-            Ok(d) => Ok(d),
-            Err(e) => match self.fallback_for(&name, &e) {
-                Some(fb) => {
-                    let mut d = fb
-                        .decompose(BreakRequest {
-                            reasoner: fallback_spec(&request.reasoner),
-                            ..request
-                        })
-                        .await?;
-                    d.usage.fallback_used = true;
-                    Ok(d)
-                }
-                None => Err(e),
-            },
-        }
+        let first = backend.decompose(request.clone()).await;
+        let Some(fb) = self.fallback_after(&name, &first) else {
+            return first;
+        };
+        let mut d = fb
+            .decompose(BreakRequest {
+                reasoner: fallback_spec(&request.reasoner),
+                ..request
+            })
+            .await?;
+        d.usage.fallback_used = true;
+        Ok(d)
     }
 }
 
@@ -203,22 +212,18 @@ impl LocateLlm for DecisionService {
             self.context(&request.episode_id, request.context.take())
                 .await?,
         );
-        match backend.locate(request.clone()).await {
-            Ok(a) => Ok(a),
-            Err(e) => match self.fallback_for(&name, &e) {
-                Some(fb) => {
-                    let mut a = fb
-                        .locate(LocateRequest {
-                            reasoner: fallback_spec(&request.reasoner),
-                            ..request
-                        })
-                        .await?;
-                    a.usage.fallback_used = true;
-                    Ok(a)
-                }
-                None => Err(e),
-            },
-        }
+        let first = backend.locate(request.clone()).await;
+        let Some(fb) = self.fallback_after(&name, &first) else {
+            return first;
+        };
+        let mut a = fb
+            .locate(LocateRequest {
+                reasoner: fallback_spec(&request.reasoner),
+                ..request
+            })
+            .await?;
+        a.usage.fallback_used = true;
+        Ok(a)
     }
 }
 
@@ -230,21 +235,17 @@ impl StatusMllm for DecisionService {
             self.context(&request.episode_id, request.context.take())
                 .await?,
         );
-        match backend.update_status(request.clone()).await {
-            Ok(a) => Ok(a),
-            Err(e) => match self.fallback_for(&name, &e) {
-                Some(fb) => {
-                    let mut a = fb
-                        .update_status(StatusRequest {
-                            reasoner: fallback_spec(&request.reasoner),
-                            ..request
-                        })
-                        .await?;
-                    a.usage.fallback_used = true;
-                    Ok(a)
-                }
-                None => Err(e),
-            },
-        }
+        let first = backend.update_status(request.clone()).await;
+        let Some(fb) = self.fallback_after(&name, &first) else {
+            return first;
+        };
+        let mut a = fb
+            .update_status(StatusRequest {
+                reasoner: fallback_spec(&request.reasoner),
+                ..request
+            })
+            .await?;
+        a.usage.fallback_used = true;
+        Ok(a)
     }
 }

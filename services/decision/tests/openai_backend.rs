@@ -620,15 +620,29 @@ impl tpmddn_core::decision::BreakLlm for Fixed {
 
 #[async_trait]
 impl tpmddn_core::decision::LocateLlm for Fixed {
-    async fn locate(&self, _r: LocateRequest) -> Result<LocateAnswer, CoreError> {
-        Err(CoreError::internal("not used"))
+    async fn locate(&self, r: LocateRequest) -> Result<LocateAnswer, CoreError> {
+        assert!(r.context.is_some(), "the service passes the context on");
+        Ok(LocateAnswer {
+            subtask_index: 0,
+            decision: LocateDecision::Explore(tpmddn_core::decision::ExploreDirection {
+                yaw_deg: 45.0,
+                position: None,
+            }),
+            reason: "fixed".into(),
+            usage: Default::default(),
+        })
     }
 }
 
 #[async_trait]
 impl tpmddn_core::decision::StatusMllm for Fixed {
     async fn update_status(&self, _r: StatusRequest) -> Result<StatusAnswer, CoreError> {
-        Err(CoreError::internal("not used"))
+        Ok(StatusAnswer {
+            completed_subtask: Some(0),
+            reason: "fixed".into(),
+            status: vec![true],
+            usage: Default::default(),
+        })
     }
 }
 
@@ -741,6 +755,24 @@ async fn the_service_routes_by_name_and_falls_back() {
         .unwrap();
     assert!(d.usage.fallback_used);
     assert_eq!(d.subtasks[0].text, "fixed");
+    // So do LocateLLM and StatusMLLM.
+    let a = service
+        .locate(locate_request(locate_context(Vec::new())))
+        .await
+        .unwrap();
+    assert!(a.usage.fallback_used);
+    assert!(matches!(a.decision, LocateDecision::Explore(e) if e.yaw_deg == 45.0));
+    let st = service
+        .update_status(StatusRequest {
+            episode_id: "ep-2".into(),
+            reasoner: ReasonerSpec::default(),
+            context: Some(locate_context(Vec::new())),
+            frame: sofa_frame(),
+        })
+        .await
+        .unwrap();
+    assert!(st.usage.fallback_used);
+    assert_eq!(st.status, vec![true]);
     // Client errors are not the backend's fault: no fallback.
     let err = service.decompose(break_request("  ")).await.unwrap_err();
     assert_eq!(err.kind, ErrorKind::InvalidArgument);
