@@ -354,12 +354,7 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
             let types = object_types()?;
             let rt = runtime()?;
             if let Some(path) = demands {
-                let text = std::fs::read_to_string(&path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                let mut items = parse_demands(&text, &path.display().to_string())?;
-                if let Some(n) = limit {
-                    items.truncate(n);
-                }
+                let items = read_cases(&path, limit, parse_demands)?;
                 let s = rt.block_on(eval_demands(&service, &spec, &types, &items))?;
                 if json {
                     let mut v = json!({
@@ -384,12 +379,7 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
                     );
                 }
             } else if let Some(path) = instructions {
-                let text = std::fs::read_to_string(&path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                let mut items = parse_instructions(&text, &path.display().to_string())?;
-                if let Some(n) = limit {
-                    items.truncate(n);
-                }
+                let items = read_cases(&path, limit, parse_instructions)?;
                 let s = rt.block_on(eval_instructions(&service, &spec, &types, &items))?;
                 if json {
                     let mut v = json!({
@@ -424,6 +414,25 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
             crate::serve_cmd::run(crate::serve_cmd::ServeCommand::Decision(args))
         }
     }
+}
+
+/// The first `limit` (all when `None`) labelled cases in the file at `path`, read by `parse`
+/// (which gets the text and the file's name for its error messages).
+fn read_cases<T, E>(
+    path: &std::path::Path,
+    limit: Option<usize>,
+    parse: impl Fn(&str, &str) -> Result<Vec<T>, E>,
+) -> anyhow::Result<Vec<T>>
+where
+    anyhow::Error: From<E>,
+{
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut items = parse(&text, &path.display().to_string())?;
+    if let Some(n) = limit {
+        items.truncate(n);
+    }
+    Ok(items)
 }
 
 /// Runs a `models` command.
