@@ -4,9 +4,10 @@
 //! [`DetectionPolicy`] reads the frame's ground-truth instance segmentation
 //! (`Frame::instance_types`, the labels a segmentation sensor gives) as its object detector and
 //! the depth image for distances, and follows simple rules: turn toward and approach the visible
-//! candidate object, explore (move where the way is clear, else turn) when none is visible, and
-//! answer Done once the candidate is estimated within ε_dis. A learned policy can implement the
-//! same port later.
+//! candidate object, explore (move where the way is clear, else turn, one way all episode) when
+//! none is visible, and answer Done once the candidate is estimated within ε_dis, or when it is
+//! straight ahead within [`PolicySettings::blocked_stop_extra_m`] more but something stands in
+//! the way (as near as the way allows). A learned policy can implement the same port later.
 
 use std::collections::BTreeMap;
 
@@ -43,6 +44,11 @@ pub struct PolicySettings {
     pub explore_clearance_m: f64,
     /// Seed of the exploration choices when the request has none. Default 0.
     pub seed: u64,
+    /// A candidate straight ahead with the way to it blocked is answered Done (as near as
+    /// the way allows) within ε_dis plus this much, metres. Default 0.35 (the policy's test
+    /// reaches 28 of its 35 facing starts so; 27 at 0.5; 29 before this rule and the one-way
+    /// exploring turns).
+    pub blocked_stop_extra_m: f64,
 }
 
 impl Default for PolicySettings {
@@ -57,6 +63,7 @@ impl Default for PolicySettings {
             min_pixels: 12,
             explore_clearance_m: 1.0,
             seed: 0,
+            blocked_stop_extra_m: 0.35,
         }
     }
 }
@@ -296,6 +303,12 @@ impl DetectionPolicy {
                 let (a, r) = choose(wanted);
                 return Ok(decision(a, r, Some(t)));
             }
+            // Facing it with something in between, and near: as near as the way allows.
+            // (Side-stepping here turns it half a step aside, where turning back toward it is
+            // free: a two-step cycle the agent would repeat until its budget ran out.)
+            if wanted == 1 && t.distance_m <= s.epsilon_dis_m + s.blocked_stop_extra_m {
+                return Ok(decision(Action::Done, Reason::Arrived, Some(t)));
+            }
             // The way toward it is blocked: the free heading nearest it (side-stepping).
             let best = (0..3).filter(|&k| free(k)).min_by(|&a, &b| {
                 let off = |k: usize| (t.bearing_deg - (k as f64 - 1.0) * s.rotate_step_deg).abs();
@@ -316,9 +329,11 @@ impl DetectionPolicy {
         if clear[1] >= s.explore_clearance_m.max(near_block) && !roll.is_multiple_of(4) {
             return Ok(decision(Action::MoveAhead, Reason::Explore, None));
         }
+        // One sweep direction for the whole episode (by the seed): turns that went one way
+        // and then the other at random scanned the same few headings again and again.
         let a = if !free(1) {
             turn_away
-        } else if roll & 8 == 0 {
+        } else if mix(seed) & 8 == 0 {
             Action::RotateRight
         } else {
             Action::RotateLeft
@@ -348,5 +363,109 @@ impl Policy for DetectionPolicy {
             probabilities: Vec::new(),
             policy: POLICY_NAME.to_string(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    use tpmddn_core::{AgentPose, Intrinsics};
+
+    use super::*;
+
+    const SIDE: u32 = 30;
+
+    /// A level camera 1.5 m above the floor at the origin, facing +z (yaw 0): nothing seen
+    /// but the pixels `fill` sets (rows and columns, the depth there and the instance).
+    fn frame(fill: &[(std::ops::Range<u32>, std::ops::Range<u32>, f32, u32)]) -> Frame {
+        let n = (SIDE * SIDE) as usize;
+        let (mut depth_m, mut instance) = (vec![0.0f32; n], vec![0u32; n]);
+        for (rows, cols, depth, id) in fill {
+            for r in rows.clone() {
+                for c in cols.clone() {
+                    let i = (r * SIDE + c) as usize;
+                    depth_m[i] = *depth;
+                    instance[i] = *id;
+                }
+            }
+        }
+        Frame {
+            width: SIDE,
+            height: SIDE,
+            rgb: vec![128; n * 3],
+            depth_m,
+            instance,
+            instance_types: BTreeMap::from([
+                (5, "DiningTable".to_string()),
+                (7, "Chair".to_string()),
+            ]),
+            intrinsics: Intrinsics::from_hfov(SIDE, SIDE, 90.0),
+            world_from_camera: Isometry3::from_parts(
+                Translation3::new(0.0, 1.5, 0.0),
+                UnitQuaternion::identity(),
+            ),
+            agent_pose: AgentPose::new(0.0, 0.0, 0.0),
+        }
+    }
+
+    /// The policy with the camera pitch it wants at 0, so that the level camera approaches.
+    fn level_policy() -> DetectionPolicy {
+        DetectionPolicy::new(PolicySettings {
+            approach_horizon_deg: 0.0,
+            ..PolicySettings::default()
+        })
+    }
+
+    #[test]
+    fn a_near_candidate_behind_an_obstacle_straight_ahead_is_as_near_as_the_way_allows() {
+        let chair = |depth| (11..15, 13..17, depth, 7);
+        // A table edge 0.35 m ahead, 1.2 to 1.5 m high, across the body's corridor.
+        let table = || (16..30, 10..20, 0.35, 5);
+        let policy = level_policy();
+        let wanted = ["Chair".to_string()];
+        let d = policy
+            .decide(&frame(&[chair(1.6), table()]), &wanted, 3, Some(1))
+            .unwrap();
+        let seen = d.sighting.as_ref().expect("the chair is seen");
+        // The centroid 1.6 m away, pushed back by half the visible width (0.32 m): beyond
+        // ε_dis less the margin, within ε_dis + 0.35.
+        assert!((1.6..=1.8).contains(&seen.distance_m), "{seen:?}");
+        assert!(d.clear_ahead.0 < 0.4, "{d:?}");
+        assert_eq!((d.action, d.reason), (Action::Done, Reason::Arrived));
+        // Farther than ε_dis + 0.35: it looks for a way round instead.
+        let far = policy
+            .decide(&frame(&[chair(2.4), table()]), &wanted, 3, Some(1))
+            .unwrap();
+        assert_ne!(far.action, Action::Done, "{far:?}");
+        // With the way free it walks on.
+        let free = policy
+            .decide(&frame(&[chair(1.6)]), &wanted, 3, Some(1))
+            .unwrap();
+        assert_eq!(
+            (free.action, free.reason),
+            (Action::MoveAhead, Reason::Approach)
+        );
+    }
+
+    #[test]
+    fn exploring_turns_one_way_all_episode() {
+        // A wall 0.8 m ahead filling the view: nothing to approach, room to turn, but not
+        // the clear metre ahead that exploring walks into.
+        let wall = frame(&[(0..SIDE, 0..SIDE, 0.8, 0)]);
+        let policy = level_policy();
+        for seed in 0..8u64 {
+            let turns: Vec<Action> = (0..20u32)
+                .map(|step| policy.decide(&wall, &[], step, Some(seed)).unwrap())
+                .filter(|d| d.reason == Reason::Explore && d.action != Action::MoveAhead)
+                .map(|d| d.action)
+                .collect();
+            assert!(turns.len() >= 5, "seed {seed}: {turns:?}");
+            assert!(
+                turns.windows(2).all(|w| w[0] == w[1]),
+                "seed {seed}: {turns:?}"
+            );
+        }
     }
 }
