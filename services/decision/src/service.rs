@@ -10,7 +10,7 @@ use std::sync::Arc;
 use async_trait::async_trait;
 use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, EpisodeContextSource, LocateAnswer, LocateLlm,
-    LocateRequest, Reasoner, ReasonerSpec, StatusAnswer, StatusMllm, StatusRequest,
+    LocateRequest, Reasoner, ReasonerSpec, ReasonerUsage, StatusAnswer, StatusMllm, StatusRequest,
 };
 use tpmddn_core::{CoreError, ErrorKind};
 
@@ -122,20 +122,40 @@ impl DecisionService {
         Ok((name, backend))
     }
 
-    /// The fallback to use after `error` from backend `used`, if any.
-    /// The fallback backend to retry on when `first` (backend `used`'s answer) failed in a
-    /// way the fallback covers; `None` when it succeeded or the error stands.
-    fn fallback_after<T>(
+    /// `call` on `chosen` (a backend and its name) with `request`; when that fails for a
+    /// reason the fallback covers, `call` on the fallback with `request` under the
+    /// fallback's own spec (`reasoner` reaches the request's), the answer marked
+    /// `fallback_used` (`usage` reaches the answer's).
+    async fn answer<Q, A, Fut>(
         &self,
-        used: &str,
-        first: &Result<T, CoreError>,
-    ) -> Option<Arc<dyn Reasoner>> {
-        first
+        chosen: (String, Arc<dyn Reasoner>),
+        mut request: Q,
+        reasoner: impl Fn(&mut Q) -> &mut ReasonerSpec + Send + Sync,
+        call: impl Fn(Arc<dyn Reasoner>, Q) -> Fut + Send + Sync,
+        usage: impl Fn(&mut A) -> &mut ReasonerUsage + Send + Sync,
+    ) -> Result<A, CoreError>
+    where
+        Q: Clone + Send,
+        A: Send,
+        Fut: std::future::Future<Output = Result<A, CoreError>> + Send,
+    {
+        let (name, backend) = chosen;
+        let first = call(backend, request.clone()).await;
+        let Some(fallback) = first
             .as_ref()
             .err()
-            .and_then(|e| self.fallback_for(used, e))
+            .and_then(|e| self.fallback_for(&name, e))
+        else {
+            return first;
+        };
+        let spec = reasoner(&mut request);
+        *spec = fallback_spec(spec);
+        let mut answer = call(fallback, request).await?;
+        usage(&mut answer).fallback_used = true;
+        Ok(answer)
     }
 
+    /// The fallback to use after `error` from backend `used`, if any.
     fn fallback_for(&self, used: &str, error: &CoreError) -> Option<Arc<dyn Reasoner>> {
         let name = self.fallback.as_deref()?;
         if name == used || error.kind.is_client_error() {
@@ -188,64 +208,52 @@ impl BreakLlm for DecisionService {
                 request.instruction.len()
             )));
         }
-        let (name, backend) = self.backend(&request.reasoner)?;
-        let first = backend.decompose(request.clone()).await;
-        let Some(fb) = self.fallback_after(&name, &first) else {
-            return first;
-        };
-        let mut d = fb
-            .decompose(BreakRequest {
-                reasoner: fallback_spec(&request.reasoner),
-                ..request
-            })
-            .await?;
-        d.usage.fallback_used = true;
-        Ok(d)
+        let chosen = self.backend(&request.reasoner)?;
+        self.answer(
+            chosen,
+            request,
+            |r| &mut r.reasoner,
+            |b, r| async move { b.decompose(r).await },
+            |a| &mut a.usage,
+        )
+        .await
     }
 }
 
 #[async_trait]
 impl LocateLlm for DecisionService {
     async fn locate(&self, mut request: LocateRequest) -> Result<LocateAnswer, CoreError> {
-        let (name, backend) = self.backend(&request.reasoner)?;
+        let chosen = self.backend(&request.reasoner)?;
         request.context = Some(
             self.context(&request.episode_id, request.context.take())
                 .await?,
         );
-        let first = backend.locate(request.clone()).await;
-        let Some(fb) = self.fallback_after(&name, &first) else {
-            return first;
-        };
-        let mut a = fb
-            .locate(LocateRequest {
-                reasoner: fallback_spec(&request.reasoner),
-                ..request
-            })
-            .await?;
-        a.usage.fallback_used = true;
-        Ok(a)
+        self.answer(
+            chosen,
+            request,
+            |r| &mut r.reasoner,
+            |b, r| async move { b.locate(r).await },
+            |a| &mut a.usage,
+        )
+        .await
     }
 }
 
 #[async_trait]
 impl StatusMllm for DecisionService {
     async fn update_status(&self, mut request: StatusRequest) -> Result<StatusAnswer, CoreError> {
-        let (name, backend) = self.backend(&request.reasoner)?;
+        let chosen = self.backend(&request.reasoner)?;
         request.context = Some(
             self.context(&request.episode_id, request.context.take())
                 .await?,
         );
-        let first = backend.update_status(request.clone()).await;
-        let Some(fb) = self.fallback_after(&name, &first) else {
-            return first;
-        };
-        let mut a = fb
-            .update_status(StatusRequest {
-                reasoner: fallback_spec(&request.reasoner),
-                ..request
-            })
-            .await?;
-        a.usage.fallback_used = true;
-        Ok(a)
+        self.answer(
+            chosen,
+            request,
+            |r| &mut r.reasoner,
+            |b, r| async move { b.update_status(r).await },
+            |a| &mut a.usage,
+        )
+        .await
     }
 }
