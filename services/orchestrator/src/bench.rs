@@ -147,20 +147,13 @@ fn compare_rows(
     rows: &[MethodReport],
     records: &[(Method, Vec<EpisodeRecord>)],
 ) -> (Vec<PairedComparison>, Option<String>) {
-    let baseline = |m: Method| {
-        matches!(
-            m,
-            Method::DdnLike | Method::InstructNavLike | Method::MoDdnLike | Method::Random
-        )
-    };
+    // The first of equals wins.
     let best_baseline = rows
         .iter()
         .zip(records)
-        .filter(|(_, (m, _))| baseline(*m))
-        .fold(None::<&MethodReport>, |best, (row, _)| match best {
-            Some(b) if b.sr >= row.sr => Some(b),
-            _ => Some(row),
-        })
+        .filter(|(_, (m, _))| m.is_baseline())
+        .map(|(row, _)| row)
+        .reduce(|best, row| if row.sr > best.sr { row } else { best })
         .map(|row| row.name.clone());
     let Some(reference) = records.iter().position(|(m, _)| *m == Method::Awm) else {
         return (Vec::new(), best_baseline);
@@ -227,15 +220,14 @@ pub async fn run_bench(
         for o in &outcomes {
             keep(s.method, &o.run);
         }
-        let mut row = method_report(s.method, &outcomes, total_s);
+        let method_records: Vec<EpisodeRecord> =
+            outcomes.iter().map(|o| o.run.record.clone()).collect();
+        let mut row = method_report(s.method, &outcomes, &method_records, total_s);
         if reasoner != DEFAULT_REASONER {
             row.name = format!("{}+{reasoner}", row.name);
         }
         rows.push(row);
-        records.push((
-            s.method,
-            outcomes.iter().map(|o| o.run.record.clone()).collect(),
-        ));
+        records.push((s.method, method_records));
     }
     let (comparisons, best_baseline) = compare_rows(&rows, &records);
     Ok(BenchReport {
@@ -317,9 +309,14 @@ async fn run_method(
     Ok(results.into_values().collect())
 }
 
-fn method_report(method: Method, outcomes: &[EpisodeOutcome], total_s: f64) -> MethodReport {
-    let records: Vec<_> = outcomes.iter().map(|o| o.run.record.clone()).collect();
-    let m = Metrics::from_records(&records);
+/// The row of `method` from its episodes' `outcomes` and their `records` (the same episodes).
+fn method_report(
+    method: Method,
+    outcomes: &[EpisodeOutcome],
+    records: &[EpisodeRecord],
+    total_s: f64,
+) -> MethodReport {
+    let m = Metrics::from_records(records);
     let n = outcomes.len().max(1) as f64;
     let calls: u64 = outcomes.iter().map(|o| u64::from(o.run.usage.calls)).sum();
     let tokens: u64 = outcomes

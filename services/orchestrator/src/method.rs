@@ -113,6 +113,15 @@ impl Method {
         )
     }
 
+    /// Whether the method is one of the non-oracle baselines (the DDN-, InstructNav- and
+    /// MO-DDN-like stand-ins and random): the rows AWMSystem's margin is measured against.
+    pub const fn is_baseline(self) -> bool {
+        matches!(
+            self,
+            Method::DdnLike | Method::InstructNavLike | Method::MoDdnLike | Method::Random
+        )
+    }
+
     /// Parses a comma-separated list of method names (`awm,random`); `all` is every method.
     /// An unknown name is `InvalidArgument` listing the known ones.
     pub fn parse_list(text: &str) -> Result<Vec<Method>, CoreError> {
