@@ -45,9 +45,8 @@ pub struct PolicySettings {
     /// Seed of the exploration choices when the request has none. Default 0.
     pub seed: u64,
     /// A candidate straight ahead with the way to it blocked is answered Done (as near as
-    /// the way allows) within ε_dis plus this much, metres. Default 0.35 (the policy's test
-    /// reaches 28 of its 35 facing starts so; 27 at 0.5; 29 before this rule and the one-way
-    /// exploring turns).
+    /// the way allows) within ε_dis plus this much, metres. Default 0.35 (BENCHMARKS.md has
+    /// what 0.35 and 0.5 measured).
     pub blocked_stop_extra_m: f64,
 }
 
