@@ -38,8 +38,9 @@ use tokio::sync::mpsc::UnboundedSender;
 use tpmddn_bench::agents::{Agent, AgentTask, Decision, Sensors};
 use tpmddn_bench::error::BenchError;
 use tpmddn_core::decision::{
-    BreakRequest, EXPLORE_TARGET, EpisodeContext, LocateDecision, LocateRequest, Reasoner,
-    ReasonerSpec, ReasonerUsage, StatusRequest, Subtask, loop_exclusions,
+    BreakRequest, EXPLORE_TARGET, EpisodeContext, Exclusion, LocateDecision, LocateRequest,
+    Reasoner, ReasonerSpec, ReasonerUsage, StatusRequest, Subtask, loop_exclusions,
+    merge_exclusions,
 };
 use tpmddn_core::memory::{
     MemoryBank, NewEpisode, ObjectMemoryEntry, SubtaskRecord, TargetFeedback, TargetMemoryEntry,
@@ -283,7 +284,15 @@ pub struct TempoAgent {
     panorama: Vec<Frame>,
     /// Object-memory ids of the objects the agent has already stopped at.
     stopped_at: Vec<u64>,
+    /// Targets no path was found to, with where the agent stood then ((x, z), world frame,
+    /// metres): not chosen again from there (the paper's loop rule only looks at the latest
+    /// target, so two unplannable targets taken in turn kept the agent turning on the spot).
+    unplannable: Vec<(Exclusion, [f64; 2])>,
 }
+
+/// A target no path was found to from a point is not chosen again within this distance of
+/// it, metres (half a metre: two moves).
+const UNPLANNABLE_FROM_M: f64 = 0.5;
 
 fn err(e: CoreError) -> BenchError {
     BenchError::from(e)
@@ -319,6 +328,7 @@ impl TempoAgent {
             start: None,
             panorama: Vec::new(),
             stopped_at: Vec::new(),
+            unplannable: Vec::new(),
         }
     }
 
@@ -507,7 +517,7 @@ impl TempoAgent {
             episode_id: self.episode_key.clone(),
             reasoner: self.settings.reasoner.clone(),
             context: Some(self.context(pose, step)),
-            do_not_select: Vec::new(),
+            do_not_select: self.unplannable_from(pose),
         };
         let answer = match self.services.reasoner.locate(request).await {
             Ok(a) => a,
@@ -560,10 +570,23 @@ impl TempoAgent {
         }))
     }
 
+    /// The targets no path was found to from within [`UNPLANNABLE_FROM_M`] of `pose`.
+    fn unplannable_from(&self, pose: AgentPose) -> Vec<Exclusion> {
+        self.unplannable
+            .iter()
+            .filter(|(_, from)| (from[0] - pose.x).hypot(from[1] - pose.z) <= UNPLANNABLE_FROM_M)
+            .map(|(e, _)| e.clone())
+            .collect()
+    }
+
     /// The nearest remembered object of a pending subtask's candidate types that has not
-    /// failed n_tolerance times; else the best frontier (MO-DDN-like).
+    /// failed n_tolerance times and is not unplannable from here; else the best frontier
+    /// (MO-DDN-like).
     fn nearest_candidate(&self, pose: AgentPose, pending: &[u32]) -> Target {
-        let excluded = loop_exclusions(&self.targets, self.settings.n_tolerance);
+        let excluded = merge_exclusions(
+            self.unplannable_from(pose),
+            loop_exclusions(&self.targets, self.settings.n_tolerance),
+        );
         let mut best: Option<(f64, Target)> = None;
         for &k in pending {
             let Some(sub) = self.subtasks.get(k as usize) else {
@@ -726,6 +749,18 @@ impl TempoAgent {
                         break;
                     }
                     let why = format!("no path: {:?}: {}", n.reason, n.detail);
+                    if !target.explore {
+                        self.unplannable.push((
+                            Exclusion {
+                                object_class: target.object_class.clone(),
+                                object_id: target.object_id,
+                                position: Some(target.position),
+                                radius_m: 0.0,
+                                failures: 1,
+                            },
+                            [pose.x, pose.z],
+                        ));
+                    }
                     self.end_target(TargetFeedback::OtherFailure(why), step)
                         .await?;
                 }
@@ -1219,6 +1254,7 @@ impl Agent for TempoAgent {
         self.start = Some(task.start_pose);
         self.panorama.clear();
         self.stopped_at.clear();
+        self.unplannable.clear();
         self.targets.clear();
         self.objects.clear();
         self.grid = None;
