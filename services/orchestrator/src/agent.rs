@@ -39,7 +39,7 @@ use tpmddn_bench::agents::{Agent, AgentTask, Decision, Sensors};
 use tpmddn_bench::error::BenchError;
 use tpmddn_core::decision::{
     BreakRequest, EXPLORE_TARGET, EpisodeContext, Exclusion, LocateDecision, LocateRequest,
-    Reasoner, ReasonerSpec, ReasonerUsage, StatusRequest, Subtask, loop_exclusions,
+    Reasoner, ReasonerSpec, ReasonerUsage, StatusRequest, Subtask, is_failure, loop_exclusions,
     merge_exclusions,
 };
 use tpmddn_core::memory::{
@@ -1558,9 +1558,25 @@ pub const EXPLORE_ALIGN_WEIGHT: f64 = 0.5;
 /// Cost in [`explore_goal`]'s scores of each metre between the agent and a candidate cell.
 pub const EXPLORE_COST_PER_M: f64 = 0.1;
 
+/// [`explore_goal`] leaves out cells within this distance of an exploration target that
+/// failed (no path to it, say), metres.
+pub const EXPLORE_FAILED_RADIUS_M: f64 = 1.0;
+
+/// Whether `p` (world x, z, metres) lies within [`EXPLORE_FAILED_RADIUS_M`] of an exploration
+/// target in `targets` that failed: choosing it again would fail again (in test-0004 the same
+/// unplannable frontier was chosen thirty times, the agent turning on the spot between).
+fn near_failed_exploration(targets: &[TargetMemoryEntry], p: [f64; 2]) -> bool {
+    targets.iter().any(|t| {
+        t.target_object == EXPLORE_TARGET
+            && is_failure(&t.feedback)
+            && (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]) < EXPLORE_FAILED_RADIUS_M
+    })
+}
+
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
 /// from `pose`: aligned with the heading, opening on much unknown space (within
-/// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets. Frontiers are
+/// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets (and not near
+/// one that failed: [`EXPLORE_FAILED_RADIUS_M`]). Frontiers are
 /// judged by their path over known floor from the agent's cell (at least 1 m; those not joined
 /// to it are left out); with none, the least visited reachable cell ([`least_visited_cell`]).
 /// Only when the agent does not stand on a navigable cell (no path from it is known) is every
@@ -1598,7 +1614,9 @@ fn least_visited_cell(
     let dir = AgentPose { yaw_deg, ..pose }.forward_xz();
     paths
         .iter()
-        .filter(|&(_, &d)| (1.0..=4.0).contains(&d))
+        .filter(|&(&(c, r), &d)| {
+            (1.0..=4.0).contains(&d) && !near_failed_exploration(targets, g.center_of(c, r))
+        })
         .map(|(&(c, r), &d)| {
             let p = g.center_of(c, r);
             let align = alignment(dir, pose, p);
@@ -1660,6 +1678,9 @@ fn best_frontier(
             let Some(d) = distance((c, r), straight) else {
                 continue;
             };
+            if near_failed_exploration(targets, p) {
+                continue;
+            }
             let align = alignment(dir, pose, p);
             let gain = unknown_fraction(&sums, g.cols, g.rows, (c, r), radius_cells);
             let visited = targets
@@ -1943,5 +1964,53 @@ mod tests {
         // No navigable cell at all: none.
         let unknown = grid_of(60, 40, GridCell::Unknown);
         assert_eq!(explore_goal(&unknown, agent, 90.0, &[]), None);
+    }
+
+    #[test]
+    fn exploration_does_not_choose_again_where_it_failed() {
+        // 60 × 40 cells of 0.1 m, known floor; unknown beyond x = 5 m and a small unknown
+        // pocket at (3.0, 0.5). The agent at (1.0, 2.0) heading +x.
+        let agent = AgentPose::new(1.0, 2.0, 90.0);
+        let mut grid = grid_of(60, 40, GridCell::Navigable);
+        for r in 0..40 {
+            for c in 50..60 {
+                grid.set(c, r, GridCell::Unknown);
+            }
+        }
+        grid.set(30, 5, GridCell::Unknown);
+        let first = explore_goal(&grid, agent, 90.0, &[]).unwrap();
+        assert!(first[0] > 4.8, "{first:?}");
+        let failed = |p: [f64; 2]| TargetMemoryEntry {
+            target_object: EXPLORE_TARGET.into(),
+            object_id: None,
+            position_xz: p,
+            feedback: TargetFeedback::OtherFailure("no path: NoAffordance".into()),
+            subtask_index: 0,
+            step: 7,
+        };
+        // That frontier failed: the next is at least a metre from it.
+        let memory = vec![failed(first)];
+        let second = explore_goal(&grid, agent, 90.0, &memory).unwrap();
+        let apart = (second[0] - first[0]).hypot(second[1] - first[1]);
+        assert!(
+            apart >= EXPLORE_FAILED_RADIUS_M,
+            "{first:?} then {second:?}"
+        );
+        // A reached exploration target only lowers a frontier's score; a failed one rules out
+        // every frontier near it: with the whole unknown band failed, the pocket is chosen.
+        let band: Vec<TargetMemoryEntry> = (0..40)
+            .step_by(5)
+            .map(|r| failed([4.95, r as f64 * 0.1 + 0.05]))
+            .collect();
+        let third = explore_goal(&grid, agent, 90.0, &band).unwrap();
+        assert!((third[0] - 3.05).abs() < 0.2 && third[1] < 0.8, "{third:?}");
+        // Every frontier failed: the least visited reachable cell, away from the failures.
+        let mut all = band.clone();
+        all.push(failed([3.05, 0.55]));
+        let fourth = explore_goal(&grid, agent, 90.0, &all).unwrap();
+        assert!(all.iter().all(|t| {
+            (t.position_xz[0] - fourth[0]).hypot(t.position_xz[1] - fourth[1])
+                >= EXPLORE_FAILED_RADIUS_M
+        }));
     }
 }
