@@ -328,11 +328,11 @@ impl DetectionPolicy {
         if clear[1] >= s.explore_clearance_m.max(near_block) && !roll.is_multiple_of(4) {
             return Ok(decision(Action::MoveAhead, Reason::Explore, None));
         }
-        // One sweep direction for the whole episode (by the seed): turns that went one way
-        // and then the other at random scanned the same few headings again and again.
-        let a = if !free(1) {
-            turn_away
-        } else if mix(seed) & 8 == 0 {
+        // One sweep direction for the whole episode (by the seed), blocked ahead or not: turns
+        // that went one way and then the other at random scanned the same few headings again
+        // and again, and turning away from the nearer side when blocked, the sweep's way when
+        // not, went back and forth between a blocked heading and a free one.
+        let a = if mix(seed) & 8 == 0 {
             Action::RotateRight
         } else {
             Action::RotateLeft
@@ -464,6 +464,17 @@ mod tests {
             assert!(
                 turns.windows(2).all(|w| w[0] == w[1]),
                 "seed {seed}: {turns:?}"
+            );
+            // Blocked 0.4 m ahead by something on the left (open to the right): the same way.
+            // (Turning away from the blocked side here and the sweep's way one step later
+            // went back and forth between the two headings: test-0015's last eight steps.)
+            let blocked = frame(&[(0..SIDE, 0..15, 0.4, 0), (0..SIDE, 15..SIDE, 3.0, 0)]);
+            let d = policy.decide(&blocked, &[], 3, Some(seed)).unwrap();
+            assert!(d.clear_ahead.0 < 0.5, "{d:?}");
+            assert_eq!(
+                (d.action, d.reason),
+                (turns[0], Reason::Explore),
+                "seed {seed}"
             );
         }
     }
