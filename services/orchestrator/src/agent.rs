@@ -687,6 +687,12 @@ impl TempoAgent {
                 self.stats.slow_s += started.elapsed().as_secs_f64();
                 return Ok(None);
             };
+            if target.explore && near_failed_exploration(&self.targets, target.position) {
+                // No exploration goal is left but near one that failed (the frontiers all
+                // failed and so did the reasoner's own point): look around from another
+                // heading instead.
+                break;
+            }
             let near = target.plan_target().distance_xz(pose.x, pose.z);
             tracing::debug!(
                 episode = %self.episode_key,
@@ -726,7 +732,19 @@ impl TempoAgent {
                 PlanOutcome::Plan(_) => {
                     // Already at the goal.
                     if target.explore {
-                        self.end_target(TargetFeedback::Success, step).await?;
+                        // An exploration goal the planner cannot take the agent nearer (its
+                        // affordable cells reach no nearer than where the agent stands)
+                        // explores nothing: a failure, so that exploration looks elsewhere
+                        // (recorded as a success, it was chosen again every round while the
+                        // agent turned on the spot: val-0076's last 15 steps).
+                        self.end_target(
+                            TargetFeedback::OtherFailure(
+                                "the exploration goal is as near as the planner goes from here"
+                                    .into(),
+                            ),
+                            step,
+                        )
+                        .await?;
                         continue;
                     }
                     if fast_allowed {

@@ -1,7 +1,8 @@
 //! AWMSystem does not turn on the spot between targets it cannot plan to: a target no path
 //! was found to from where the agent stands is not chosen again from there, so with two such
 //! targets taken in turn (which the paper's loop rule, looking only at the latest target,
-//! never excludes) the agent explores instead.
+//! never excludes) the agent explores instead; and an exploration goal the planner cannot take
+//! it nearer is not chosen again either.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -16,7 +17,7 @@ use tpmddn_core::decision::{
 };
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::planning::{
-    CorrectRequest, CorrectResponse, NoPath, NoPathReason, PlanOutcome, PlanRequest, Planner,
+    CorrectRequest, CorrectResponse, NoPath, NoPathReason, Plan, PlanOutcome, PlanRequest, Planner,
 };
 use tpmddn_core::{Action, CoreError};
 use tpmddn_mapping::MappingEngine;
@@ -28,13 +29,30 @@ use tpmddn_orchestrator::runner::Executor;
 use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
 
-/// The real planner for exploration goals; no path to any object.
-struct NoPathToObjects;
+/// No path to any object; exploration goals by the real planner, except those within
+/// `no_move_within_m` of the agent: an empty plan, as the planner gives when no affordable cell
+/// lies nearer the goal than the agent's own.
+struct NoPathToObjects {
+    no_move_within_m: f64,
+}
 
 #[async_trait]
 impl Planner for NoPathToObjects {
     async fn plan(&self, request: PlanRequest) -> Result<PlanOutcome, CoreError> {
         if request.target.object_class == EXPLORE_TARGET {
+            let at = [request.start.x, request.start.z];
+            let goal = request.target.position;
+            if (goal[0] - at[0]).hypot(goal[1] - at[1]) <= self.no_move_within_m {
+                return Ok(PlanOutcome::Plan(Plan {
+                    path: vec![at],
+                    waypoints: vec![at],
+                    actions: Vec::new(),
+                    waypoint_action_ends: vec![0],
+                    path_length_m: 0.0,
+                    goal: at,
+                    affordance: None,
+                }));
+            }
             return AffordancePlanner.plan(request).await;
         }
         Ok(PlanOutcome::NoPath(NoPath {
@@ -48,9 +66,9 @@ impl Planner for NoPathToObjects {
 }
 
 /// One subtask (the whole instruction); LocateLLM chooses between the two objects with the
-/// lowest memory ids of those over 2.5 m away, whichever is not excluded (the request's `do_not_select` and the loop
-/// rule, as the decision service applies them), and explores ahead when both are; StatusMLLM
-/// never judges anything done.
+/// lowest memory ids of those over 2.5 m away, whichever is not excluded (the request's
+/// `do_not_select` and the loop rule, as the decision service applies them), and explores ahead
+/// when both are; StatusMLLM never judges anything done.
 struct TwoTargets;
 
 #[async_trait]
@@ -118,14 +136,17 @@ impl StatusMllm for TwoTargets {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn two_unplannable_targets_do_not_keep_the_agent_turning_on_the_spot() {
+/// Runs the first `episodes` val episodes with AWMSystem on the doubles above and checks that no
+/// exploration goal was chosen again near one chosen before from the same place and, with
+/// `keeps_moving`, that the agent never turned 12 times in a row and stood at five places at
+/// least in each.
+async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving: bool) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/tpmddn-v1/val.jsonl");
     let split = Split::load(&path, Catalogue::embedded().object_types()).expect("val loads");
     let episode_ids: Vec<String> = split
         .episodes
         .iter()
-        .take(3)
+        .take(episodes)
         .map(|e| e.episode_id.clone())
         .collect();
     let dataset = Arc::new(Dataset::new([split]));
@@ -137,7 +158,7 @@ async fn two_unplannable_targets_do_not_keep_the_agent_turning_on_the_spot() {
     let services = Services {
         mapper: Arc::new(MappingEngine::new(bank.clone())),
         reasoner: Arc::new(TwoTargets),
-        planner: Arc::new(NoPathToObjects),
+        planner: Arc::new(planner),
         policy: Arc::new(DetectionPolicy::default()),
         bank,
     };
@@ -150,7 +171,36 @@ async fn two_unplannable_targets_do_not_keep_the_agent_turning_on_the_spot() {
             .await
             .expect("the episode runs")
             .run;
+        let start = [run.record.start_pose.x, run.record.start_pose.z];
         assert!(run.targets.len() >= 2, "{id}: targets {:?}", run.targets);
+        // No exploration goal is chosen again near one chosen before from the same place.
+        let stood_at = |step: u32| {
+            run.steps
+                .iter()
+                .rev()
+                .find(|s| s.step <= step)
+                .map_or(start, |s| [s.pose.x, s.pose.z])
+        };
+        let explored: Vec<_> = run
+            .targets
+            .iter()
+            .filter(|t| t.target_object == EXPLORE_TARGET)
+            .collect();
+        for (i, a) in explored.iter().enumerate() {
+            for b in &explored[i + 1..] {
+                let (pa, pb) = (stood_at(a.step), stood_at(b.step));
+                let same_place = (pa[0] - pb[0]).hypot(pa[1] - pb[1]) < 0.1;
+                let apart = (a.position_xz[0] - b.position_xz[0])
+                    .hypot(a.position_xz[1] - b.position_xz[1]);
+                assert!(
+                    !same_place || apart >= 0.5,
+                    "{id}: exploration goal {:?} chosen at step {} and again at {} from {pa:?}",
+                    a.position_xz,
+                    a.step,
+                    b.step
+                );
+            }
+        }
         // The longest run of turns without a move, and how many places the agent stood at.
         let mut longest = 0;
         let mut turns = 0;
@@ -170,6 +220,9 @@ async fn two_unplannable_targets_do_not_keep_the_agent_turning_on_the_spot() {
                 places.push(at);
             }
         }
+        if !keeps_moving {
+            continue;
+        }
         assert!(
             longest < 12,
             "{id}: {longest} turns in a row in {} steps",
@@ -182,4 +235,23 @@ async fn two_unplannable_targets_do_not_keep_the_agent_turning_on_the_spot() {
             run.steps.len()
         );
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_unplannable_targets_do_not_keep_the_agent_turning_on_the_spot() {
+    let planner = NoPathToObjects {
+        no_move_within_m: 0.0,
+    };
+    run_on_doubles(planner, 3, true).await;
+}
+
+/// Every exploration goal within 2.5 m needs no move (the agent's known floor then ends where
+/// it stands): each is a failure, not chosen again from there (recorded as reached, the same
+/// goal was chosen again and again, the agent turning between).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn exploration_goals_that_need_no_move_are_not_chosen_again_from_there() {
+    let planner = NoPathToObjects {
+        no_move_within_m: 2.5,
+    };
+    run_on_doubles(planner, 10, false).await;
 }
