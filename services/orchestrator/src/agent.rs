@@ -687,7 +687,7 @@ impl TempoAgent {
                 self.stats.slow_s += started.elapsed().as_secs_f64();
                 return Ok(None);
             };
-            if target.explore && near_failed_exploration(&self.targets, target.position) {
+            if target.explore && near_failed(&failed_explorations(&self.targets), target.position) {
                 // No exploration goal is left but near one that failed (the frontiers all
                 // failed and so did the reasoner's own point): look around from another
                 // heading instead.
@@ -1580,15 +1580,23 @@ pub const EXPLORE_COST_PER_M: f64 = 0.1;
 /// failed (no path to it, say), metres.
 pub const EXPLORE_FAILED_RADIUS_M: f64 = 1.0;
 
-/// Whether `p` (world x, z, metres) lies within [`EXPLORE_FAILED_RADIUS_M`] of an exploration
-/// target in `targets` that failed: choosing it again would fail again (in test-0004 the same
-/// unplannable frontier was chosen thirty times, the agent turning on the spot between).
-fn near_failed_exploration(targets: &[TargetMemoryEntry], p: [f64; 2]) -> bool {
-    targets.iter().any(|t| {
-        t.target_object == EXPLORE_TARGET
-            && is_failure(&t.feedback)
-            && (t.position_xz[0] - p[0]).hypot(t.position_xz[1] - p[1]) < EXPLORE_FAILED_RADIUS_M
-    })
+/// Where the exploration targets in `targets` that failed lay (world x, z, metres). Unlike an
+/// unplannable object, which may be reached from elsewhere, a failed exploration goal is left
+/// out from anywhere: another frontier serves as well (in test-0004 the same unplannable
+/// frontier was chosen thirty times, the agent turning on the spot between).
+fn failed_explorations(targets: &[TargetMemoryEntry]) -> Vec<[f64; 2]> {
+    targets
+        .iter()
+        .filter(|t| t.target_object == EXPLORE_TARGET && is_failure(&t.feedback))
+        .map(|t| t.position_xz)
+        .collect()
+}
+
+/// Whether `p` lies within [`EXPLORE_FAILED_RADIUS_M`] of one of `failed` (world x, z, metres).
+fn near_failed(failed: &[[f64; 2]], p: [f64; 2]) -> bool {
+    failed
+        .iter()
+        .any(|f| (f[0] - p[0]).hypot(f[1] - p[1]) < EXPLORE_FAILED_RADIUS_M)
 }
 
 /// The best frontier cell (navigable, next to unknown) to explore towards heading `yaw_deg`
@@ -1607,25 +1615,28 @@ pub fn explore_goal(
     targets: &[TargetMemoryEntry],
 ) -> Option<[f64; 2]> {
     let paths = path_distances(grid, pose);
+    let failed = failed_explorations(targets);
     if paths.is_empty() {
-        return best_frontier(grid, pose, yaw_deg, targets, |_, straight| {
+        return best_frontier(grid, pose, yaw_deg, targets, &failed, |_, straight| {
             Some(straight).filter(|d| (1.0..=8.0).contains(d))
         });
     }
-    best_frontier(grid, pose, yaw_deg, targets, |cell, _| {
+    best_frontier(grid, pose, yaw_deg, targets, &failed, |cell, _| {
         paths.get(&cell).copied().filter(|&d| d >= 1.0)
     })
-    .or_else(|| least_visited_cell(grid, pose, yaw_deg, targets, &paths))
+    .or_else(|| least_visited_cell(grid, pose, yaw_deg, targets, &failed, &paths))
 }
 
 /// With no frontier left (the reachable floor all known): the reachable cell 1–4 m of path
 /// away that lies farthest from every target the agent has pursued (up to 3 m counted),
-/// preferring the heading `yaw_deg`, to look again from somewhere new. World (x, z), metres.
+/// preferring the heading `yaw_deg`, to look again from somewhere new, and not near a `failed`
+/// exploration target ([`failed_explorations`]). World (x, z), metres.
 fn least_visited_cell(
     grid: &PlanningGrid,
     pose: AgentPose,
     yaw_deg: f64,
     targets: &[TargetMemoryEntry],
+    failed: &[[f64; 2]],
     paths: &HashMap<(usize, usize), f64>,
 ) -> Option<[f64; 2]> {
     let g = grid.geometry;
@@ -1633,7 +1644,7 @@ fn least_visited_cell(
     paths
         .iter()
         .filter(|&(&(c, r), &d)| {
-            (1.0..=4.0).contains(&d) && !near_failed_exploration(targets, g.center_of(c, r))
+            (1.0..=4.0).contains(&d) && !near_failed(failed, g.center_of(c, r))
         })
         .map(|(&(c, r), &d)| {
             let p = g.center_of(c, r);
@@ -1663,12 +1674,14 @@ fn alignment(dir: [f64; 2], pose: AgentPose, p: [f64; 2]) -> f64 {
 }
 
 /// The frontier cell of `grid` with the best exploration score, `distance(cell, straight-line
-/// metres)` giving each cell's distance in metres or `None` to leave it out.
+/// metres)` giving each cell's distance in metres or `None` to leave it out; cells near a
+/// `failed` exploration target ([`failed_explorations`]) are left out too.
 fn best_frontier(
     grid: &PlanningGrid,
     pose: AgentPose,
     yaw_deg: f64,
     targets: &[TargetMemoryEntry],
+    failed: &[[f64; 2]],
     distance: impl Fn((usize, usize), f64) -> Option<f64>,
 ) -> Option<[f64; 2]> {
     let g = grid.geometry;
@@ -1696,7 +1709,7 @@ fn best_frontier(
             let Some(d) = distance((c, r), straight) else {
                 continue;
             };
-            if near_failed_exploration(targets, p) {
+            if near_failed(failed, p) {
                 continue;
             }
             let align = alignment(dir, pose, p);
