@@ -1,31 +1,27 @@
 //! `run_bench` records an episode that cannot run (its simulator session cannot be opened) as
 //! failed with the cause, and goes on with the others.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 
+mod common;
+
 use async_trait::async_trait;
-use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::record::StopReason;
 use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, StatusAnswer,
     StatusMllm, StatusRequest,
 };
-use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::{SceneInfo, SessionInfo, SessionSpec, StepOutcome};
 use tpmddn_core::{Action, AgentPose, CoreError, Frame};
-use tpmddn_mapping::MappingEngine;
-use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::Method;
-use tpmddn_orchestrator::agent::Services;
 use tpmddn_orchestrator::bench::run_bench;
 use tpmddn_orchestrator::executor::{EpisodeSelection, RunSpec};
 use tpmddn_orchestrator::runner::Executor;
-use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
-use tpmddn_simulator::{Catalogue, SimulatorEngine};
+use tpmddn_planner::AffordancePlanner;
+use tpmddn_simulator::SimulatorEngine;
 
 /// A simulator that refuses every second session (a stand-in for a service that died).
 struct FlakySimulator {
@@ -93,21 +89,9 @@ impl StatusMllm for NoReasoner {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_episode_that_cannot_run_is_recorded_as_failed_and_the_run_goes_on() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/tpmddn-v1/val.jsonl");
-    let split = Split::load(&path, Catalogue::embedded().object_types()).expect("val loads");
-    let dataset = Arc::new(Dataset::new([split]));
-    let bank: Arc<dyn MemoryBank> = Arc::new(
-        SqlMemoryBank::connect("sqlite::memory:")
-            .await
-            .expect("bank"),
-    );
-    let services = Services {
-        mapper: Arc::new(MappingEngine::new(bank.clone())),
-        reasoner: Arc::new(NoReasoner),
-        planner: Arc::new(AffordancePlanner),
-        policy: Arc::new(DetectionPolicy::default()),
-        bank,
-    };
+    let dataset = Arc::new(Dataset::new([common::val_split()]));
+    let services =
+        common::in_memory_services(Arc::new(NoReasoner), Arc::new(AffordancePlanner)).await;
     let simulator = Arc::new(FlakySimulator {
         inner: SimulatorEngine::default(),
         opened: AtomicU32::new(0),

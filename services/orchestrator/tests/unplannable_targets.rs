@@ -4,30 +4,26 @@
 //! never excludes) the agent explores instead; and an exploration goal the planner cannot take
 //! it nearer is not chosen again either.
 
-use std::path::PathBuf;
+mod common;
+
 use std::sync::Arc;
 
 use async_trait::async_trait;
-use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, EXPLORE_TARGET, ExploreDirection, LocateAnswer,
     LocateDecision, LocateLlm, LocateRequest, LocateTarget, N_TOLERANCE, StatusAnswer, StatusMllm,
     StatusRequest, Subtask, loop_exclusions, merge_exclusions,
 };
-use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::planning::{
     CorrectRequest, CorrectResponse, NoPath, NoPathReason, Plan, PlanOutcome, PlanRequest, Planner,
 };
 use tpmddn_core::{Action, CoreError};
-use tpmddn_mapping::MappingEngine;
-use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::Method;
-use tpmddn_orchestrator::agent::Services;
 use tpmddn_orchestrator::executor::RunSpec;
 use tpmddn_orchestrator::runner::Executor;
-use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
-use tpmddn_simulator::{Catalogue, SimulatorEngine};
+use tpmddn_planner::AffordancePlanner;
+use tpmddn_simulator::SimulatorEngine;
 
 /// No path to any object; exploration goals by the real planner, except those within
 /// `no_move_within_m` of the agent: an empty plan, as the planner gives when no affordable cell
@@ -141,8 +137,7 @@ impl StatusMllm for TwoTargets {
 /// `keeps_moving`, that the agent never turned 12 times in a row and stood at five places at
 /// least in each.
 async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving: bool) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/tpmddn-v1/val.jsonl");
-    let split = Split::load(&path, Catalogue::embedded().object_types()).expect("val loads");
+    let split = common::val_split();
     let episode_ids: Vec<String> = split
         .episodes
         .iter()
@@ -150,18 +145,7 @@ async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving:
         .map(|e| e.episode_id.clone())
         .collect();
     let dataset = Arc::new(Dataset::new([split]));
-    let bank: Arc<dyn MemoryBank> = Arc::new(
-        SqlMemoryBank::connect("sqlite::memory:")
-            .await
-            .expect("bank"),
-    );
-    let services = Services {
-        mapper: Arc::new(MappingEngine::new(bank.clone())),
-        reasoner: Arc::new(TwoTargets),
-        planner: Arc::new(planner),
-        policy: Arc::new(DetectionPolicy::default()),
-        bank,
-    };
+    let services = common::in_memory_services(Arc::new(TwoTargets), Arc::new(planner)).await;
     let simulator = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(dataset, simulator.clone(), simulator, services, "u/");
     let spec = RunSpec::split("val", Method::Awm);

@@ -5,10 +5,11 @@
 //! Needs the embedded reasoner's model files (`tpmddn models install`, which `.ci/run` runs);
 //! without them the tests say so and skip, except under CI where that is a failure.
 
+mod common;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, Reasoner,
@@ -54,10 +55,7 @@ fn model_dir() -> Option<PathBuf> {
 }
 
 fn val_dataset() -> Arc<Dataset> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/tpmddn-v1/val.jsonl");
-    let split =
-        Split::load(&path, Catalogue::embedded().object_types()).expect("the val split loads");
-    Arc::new(Dataset::new([split]))
+    Arc::new(Dataset::new([common::val_split()]))
 }
 
 fn sqlite_url(dir: &tempfile::TempDir, name: &str) -> String {
