@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use serde::Serialize;
-use tpmddn_bench::record::{EpisodeRecord, Metrics};
+use tpmddn_bench::record::{EpisodeRecord, Metrics, StopReason};
 use tpmddn_core::CoreError;
 
 use crate::executor::{EpisodeRun, RunExecutor, RunSpec};
@@ -49,6 +49,38 @@ pub struct MethodReport {
     pub slow_time_share: f64,
     /// Wall time of the whole method over all episodes, seconds.
     pub total_s: f64,
+    /// How its episodes ended.
+    pub endings: Endings,
+}
+
+/// How a row's episodes ended, each counted once (`EpisodeRecord::stop_reason`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Endings {
+    /// Every subtask credited.
+    pub all_done: u32,
+    /// The step budget (Len_max) ran out first.
+    pub step_limit: u32,
+    /// The agent stopped on its own with a subtask not credited: it believed every subtask
+    /// done, or found nothing left to try.
+    pub stopped_on_its_own: u32,
+    /// An error ended the episode.
+    pub error: u32,
+}
+
+impl Endings {
+    /// Counts the stop reasons of `records`.
+    pub fn of(records: &[EpisodeRecord]) -> Self {
+        let mut e = Endings::default();
+        for r in records {
+            match r.stop_reason {
+                StopReason::AllDone => e.all_done += 1,
+                StopReason::MaxSteps => e.step_limit += 1,
+                StopReason::GaveUp => e.stopped_on_its_own += 1,
+                StopReason::Error => e.error += 1,
+            }
+        }
+        e
+    }
 }
 
 /// The reasoner backend of a run that names none.
@@ -346,6 +378,7 @@ fn method_report(
             0.0
         },
         total_s,
+        endings: Endings::of(records),
     }
 }
 
@@ -399,6 +432,7 @@ pub fn markdown(report: &BenchReport) -> String {
         report.concurrency
     );
     comparisons_markdown(&mut s, report);
+    endings_markdown(&mut s, report);
     if report.reasoner != DEFAULT_REASONER {
         let _ = writeln!(
             s,
@@ -410,6 +444,32 @@ pub fn markdown(report: &BenchReport) -> String {
         );
     }
     s
+}
+
+/// How each row's episodes ended, as a Markdown table (nothing without rows).
+fn endings_markdown(s: &mut String, report: &BenchReport) {
+    if report.methods.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n## How the episodes ended\n\n\
+         | Method | every subtask credited | step limit | stopped on its own | error |\n\
+         |---|---:|---:|---:|---:|"
+    );
+    for m in &report.methods {
+        let e = m.endings;
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {} | {} |",
+            m.name, e.all_done, e.step_limit, e.stopped_on_its_own, e.error
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nAn agent that stopped on its own with a subtask not credited believed every subtask \
+         done, or had nothing left to try; at the step limit, a search ran out of steps."
+    );
 }
 
 /// The paired comparisons as a Markdown table (nothing when there are none).
@@ -494,7 +554,48 @@ mod tests {
             slow_rounds_per_episode: 0.0,
             slow_time_share: 0.0,
             total_s: 0.0,
+            endings: Endings::default(),
         }
+    }
+
+    #[test]
+    fn endings_count_each_stop_reason_and_the_report_lists_them() {
+        let mut recs = records("instructnav-like", &[1, 0, 0, 0, 0, 0]);
+        let reasons = [
+            StopReason::AllDone,
+            StopReason::GaveUp,
+            StopReason::GaveUp,
+            StopReason::MaxSteps,
+            StopReason::GaveUp,
+            StopReason::Error,
+        ];
+        for (r, reason) in recs.iter_mut().zip(reasons) {
+            r.stop_reason = reason;
+        }
+        let endings = Endings::of(&recs);
+        assert_eq!(
+            endings,
+            Endings {
+                all_done: 1,
+                step_limit: 1,
+                stopped_on_its_own: 3,
+                error: 1
+            }
+        );
+        assert_eq!(Endings::of(&[]), Endings::default());
+        let mut with_row = report(DEFAULT_DETECTOR, DEFAULT_REASONER);
+        let mut r = row(Method::InstructNavLike, 16.7);
+        r.endings = endings;
+        with_row.methods.push(r);
+        let md = markdown(&with_row);
+        assert!(
+            md.contains("| `instructnav-like` | 1 | 1 | 3 | 1 |"),
+            "{md}"
+        );
+        assert!(md.contains("stopped on its own"), "{md}");
+        // Without rows, no table.
+        let empty = markdown(&report(DEFAULT_DETECTOR, DEFAULT_REASONER));
+        assert!(!empty.contains("How the episodes ended"), "{empty}");
     }
 
     #[test]
