@@ -53,7 +53,8 @@ pub struct MethodReport {
     pub endings: Endings,
 }
 
-/// How a row's episodes ended, each counted once (`EpisodeRecord::stop_reason`).
+/// How a row's scored episodes ended, each counted once (`EpisodeRecord::stop_reason`; the
+/// episodes an error ended are [`MethodReport::errors`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct Endings {
     /// Every subtask credited.
@@ -63,12 +64,10 @@ pub struct Endings {
     /// The agent stopped on its own with a subtask not credited: it believed every subtask
     /// done, or found nothing left to try.
     pub stopped_on_its_own: u32,
-    /// An error ended the episode.
-    pub error: u32,
 }
 
 impl Endings {
-    /// Counts the stop reasons of `records`.
+    /// Counts the stop reasons of `records` (those an error ended are left out).
     pub fn of(records: &[EpisodeRecord]) -> Self {
         let mut e = Endings::default();
         for r in records {
@@ -76,7 +75,7 @@ impl Endings {
                 StopReason::AllDone => e.all_done += 1,
                 StopReason::MaxSteps => e.step_limit += 1,
                 StopReason::GaveUp => e.stopped_on_its_own += 1,
-                StopReason::Error => e.error += 1,
+                StopReason::Error => {}
             }
         }
         e
@@ -454,21 +453,22 @@ fn endings_markdown(s: &mut String, report: &BenchReport) {
     let _ = writeln!(
         s,
         "\n## How the episodes ended\n\n\
-         | Method | every subtask credited | step limit | stopped on its own | error |\n\
-         |---|---:|---:|---:|---:|"
+         | Method | every subtask credited | step limit | stopped on its own |\n\
+         |---|---:|---:|---:|"
     );
     for m in &report.methods {
         let e = m.endings;
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} | {} | {} |",
-            m.name, e.all_done, e.step_limit, e.stopped_on_its_own, e.error
+            "| `{}` | {} | {} | {} |",
+            m.name, e.all_done, e.step_limit, e.stopped_on_its_own
         );
     }
     let _ = writeln!(
         s,
         "\nAn agent that stopped on its own with a subtask not credited believed every subtask \
-         done, or had nothing left to try; at the step limit, a search ran out of steps."
+         done, or had nothing left to try; at the step limit, a search ran out of steps. Episodes an \
+         error ended are in Table 1's `errors` column."
     );
 }
 
@@ -579,7 +579,6 @@ mod tests {
                 all_done: 1,
                 step_limit: 1,
                 stopped_on_its_own: 3,
-                error: 1
             }
         );
         assert_eq!(Endings::of(&[]), Endings::default());
@@ -588,10 +587,7 @@ mod tests {
         r.endings = endings;
         with_row.methods.push(r);
         let md = markdown(&with_row);
-        assert!(
-            md.contains("| `instructnav-like` | 1 | 1 | 3 | 1 |"),
-            "{md}"
-        );
+        assert!(md.contains("| `instructnav-like` | 1 | 1 | 3 |\n"), "{md}");
         assert!(md.contains("stopped on its own"), "{md}");
         // Without rows, no table.
         let empty = markdown(&report(DEFAULT_DETECTOR, DEFAULT_REASONER));

@@ -185,6 +185,9 @@ async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving:
                 );
             }
         }
+        if !keeps_moving {
+            continue;
+        }
         // The longest run of turns without a move, and how many places the agent stood at.
         let mut longest = 0;
         let mut turns = 0;
@@ -203,9 +206,6 @@ async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving:
             {
                 places.push(at);
             }
-        }
-        if !keeps_moving {
-            continue;
         }
         assert!(
             longest < 12,

@@ -250,11 +250,6 @@ impl DetectionPolicy {
                 }
             })
             .min_by(|a, b| a.distance_m.total_cmp(&b.distance_m));
-        let turn_away = if left_hits > right_hits {
-            Action::RotateRight
-        } else {
-            Action::RotateLeft
-        };
         let decision = |action, reason, sighting| Decision {
             action,
             reason,
@@ -271,6 +266,12 @@ impl DetectionPolicy {
             }
         };
         if let Some(t) = sighting {
+            // Away from the side more of the near obstacle points are on, when blocked.
+            let turn_away = if left_hits > right_hits {
+                Action::RotateRight
+            } else {
+                Action::RotateLeft
+            };
             // Arrived: estimated within ε_dis (less the margin), or as near as the way allows
             // (the candidate itself fills the corridor ahead).
             if t.distance_m <= s.epsilon_dis_m - s.done_margin_m
