@@ -11,6 +11,7 @@ use serde::Serialize;
 use tpmddn_bench::record::{EpisodeRecord, Metrics, StopReason};
 use tpmddn_core::CoreError;
 
+use crate::cpu::process_cpu_s;
 use crate::executor::{EpisodeRun, RunExecutor, RunSpec};
 use crate::method::Method;
 use crate::runner::{EpisodeOutcome, Executor};
@@ -49,6 +50,13 @@ pub struct MethodReport {
     pub slow_time_share: f64,
     /// Wall time of the whole method over all episodes, seconds.
     pub total_s: f64,
+    /// CPU time of this process while the method ran (user and system, every thread), seconds:
+    /// every service's work when the services run in this process (`tpmddn bench`, in process
+    /// or over loopback gRPC), only the orchestrator's when they run elsewhere; `None` where the
+    /// platform does not say.
+    pub cpu_s: Option<f64>,
+    /// [`MethodReport::cpu_s`] divided by the episodes, seconds.
+    pub cpu_s_per_episode: Option<f64>,
     /// How its episodes ended.
     pub endings: Endings,
 }
@@ -245,15 +253,17 @@ pub async fn run_bench(
     let mut records = Vec::new();
     for s in specs {
         let started = Instant::now();
+        let cpu_before = process_cpu_s();
         let outcomes =
             run_method(executor.clone(), &s, ids.clone(), concurrency, on_episode).await?;
         let total_s = started.elapsed().as_secs_f64();
+        let cpu_s = cpu_before.zip(process_cpu_s()).map(|(a, b)| b - a);
         for o in &outcomes {
             keep(s.method, &o.run);
         }
         let method_records: Vec<EpisodeRecord> =
             outcomes.iter().map(|o| o.run.record.clone()).collect();
-        let mut row = method_report(s.method, &outcomes, &method_records, total_s);
+        let mut row = method_report(s.method, &outcomes, &method_records, total_s, cpu_s);
         if reasoner != DEFAULT_REASONER {
             row.name = format!("{}+{reasoner}", row.name);
         }
@@ -340,12 +350,14 @@ async fn run_method(
     Ok(results.into_values().collect())
 }
 
-/// The row of `method` from its episodes' `outcomes` and their `records` (the same episodes).
+/// The row of `method` from its episodes' `outcomes` and their `records` (the same episodes),
+/// which took `total_s` seconds of wall time and `cpu_s` of the process's CPU time.
 fn method_report(
     method: Method,
     outcomes: &[EpisodeOutcome],
     records: &[EpisodeRecord],
     total_s: f64,
+    cpu_s: Option<f64>,
 ) -> MethodReport {
     let m = Metrics::from_records(records);
     let n = outcomes.len().max(1) as f64;
@@ -377,6 +389,8 @@ fn method_report(
             0.0
         },
         total_s,
+        cpu_s,
+        cpu_s_per_episode: cpu_s.map(|c| c / n),
         endings: Endings::of(records),
     }
 }
@@ -391,14 +405,17 @@ pub fn markdown(report: &BenchReport) -> String {
     );
     let _ = writeln!(
         s,
-        "| Method | STL | ISR (%) | SR (%) | ISPL (%) | s / episode | reasoner calls / episode | tokens / episode | errors |"
+        "| Method | STL | ISR (%) | SR (%) | ISPL (%) | s / episode | CPU s / episode | reasoner calls / episode | tokens / episode | errors |"
     );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for m in &report.methods {
         let stl = m.stl.map_or("–".to_string(), |v| format!("{v:.2}"));
+        let cpu = m
+            .cpu_s_per_episode
+            .map_or("–".to_string(), |v| format!("{v:.3}"));
         let _ = writeln!(
             s,
-            "| `{}` | {stl} | {:.2} | {:.2} | {:.2} | {:.3} | {:.1} | {:.0} | {} |",
+            "| `{}` | {stl} | {:.2} | {:.2} | {:.2} | {:.3} | {cpu} | {:.1} | {:.0} | {} |",
             m.name,
             m.isr,
             m.sr,
@@ -427,7 +444,9 @@ pub fn markdown(report: &BenchReport) -> String {
     let _ = writeln!(
         s,
         "\n{detector} `oracle` reads the scene's ground truth and is a reference, not an agent. {} \
-         episodes ran at once.",
+         episodes ran at once, so `s / episode` (each episode's own wall time) counts time spent \
+         waiting for the others; `CPU s / episode` is the process's CPU time for the row (every \
+         service's work, the services running in this process) divided by its episodes.",
         report.concurrency
     );
     comparisons_markdown(&mut s, report);
@@ -554,8 +573,52 @@ mod tests {
             slow_rounds_per_episode: 0.0,
             slow_time_share: 0.0,
             total_s: 0.0,
+            cpu_s: None,
+            cpu_s_per_episode: None,
             endings: Endings::default(),
         }
+    }
+
+    #[test]
+    fn cpu_time_is_reported_per_episode_or_as_unknown() {
+        let recs = records("awm", &[1, 0, 0, 1]);
+        let outcomes: Vec<EpisodeOutcome> = recs
+            .iter()
+            .map(|r| EpisodeOutcome {
+                run: EpisodeRun {
+                    record: r.clone(),
+                    subtasks: Vec::new(),
+                    steps: Vec::new(),
+                    status_events: Vec::new(),
+                    targets: Vec::new(),
+                    usage: Default::default(),
+                    slow_tempo_s: 0.0,
+                    fast_tempo_s: 0.0,
+                },
+                stats: Default::default(),
+            })
+            .collect();
+        let r = method_report(Method::Awm, &outcomes, &recs, 3.0, Some(10.0));
+        assert_eq!(r.cpu_s, Some(10.0));
+        assert_eq!(r.cpu_s_per_episode, Some(2.5));
+        let r = method_report(Method::Awm, &outcomes, &recs, 3.0, None);
+        assert_eq!(r.cpu_s_per_episode, None);
+        let mut rep = report(DEFAULT_DETECTOR, DEFAULT_REASONER);
+        let mut known = row(Method::Awm, 50.0);
+        known.cpu_s = Some(10.0);
+        known.cpu_s_per_episode = Some(2.5);
+        rep.methods.push(known);
+        rep.methods.push(row(Method::Random, 0.0));
+        let md = markdown(&rep);
+        assert!(md.contains("| CPU s / episode |"), "{md}");
+        assert!(
+            md.contains("| `awm` | – | 50.00 | 50.00 | 50.00 | 0.000 | 2.500 | 0.0 | 0 | 0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| `random` | – | 0.00 | 0.00 | 0.00 | 0.000 | – | 0.0 | 0 | 0 |"),
+            "{md}"
+        );
     }
 
     #[test]

@@ -17,6 +17,7 @@
 pub mod agent;
 pub mod api;
 pub mod bench;
+pub mod cpu;
 pub mod executor;
 pub mod method;
 pub mod picture;
