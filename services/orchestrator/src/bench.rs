@@ -52,8 +52,9 @@ pub struct MethodReport {
     pub total_s: f64,
     /// CPU time of this process while the method ran (user and system, every thread), seconds:
     /// every service's work when the services run in this process (`tpmddn bench`, in process
-    /// or over loopback gRPC), only the orchestrator's when they run elsewhere; `None` where the
-    /// platform does not say.
+    /// or over loopback gRPC), only the orchestrator's when they run elsewhere, and never a
+    /// Postgres memory bank's server (an SQLite bank runs inside); `None` where the platform
+    /// does not say.
     pub cpu_s: Option<f64>,
     /// [`MethodReport::cpu_s`] divided by the episodes, seconds.
     pub cpu_s_per_episode: Option<f64>,
@@ -446,7 +447,8 @@ pub fn markdown(report: &BenchReport) -> String {
         "\n{detector} `oracle` reads the scene's ground truth and is a reference, not an agent. {} \
          episodes ran at once, so `s / episode` (each episode's own wall time) counts time spent \
          waiting for the others; `CPU s / episode` is the process's CPU time for the row (every \
-         service's work, the services running in this process) divided by its episodes.",
+         service's work, the services running in this process; not a Postgres memory bank's) \
+         divided by its episodes.",
         report.concurrency
     );
     comparisons_markdown(&mut s, report);
