@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::{AgentConfig, StepOutcome};
-use tpmddn_core::{Action, AgentPose, Frame};
+use tpmddn_core::{Action, AgentPose, Frame, Panorama};
 use tpmddn_simulator::SimulatorEngine;
 use tpmddn_simulator::engine::PreparedHouse;
 
@@ -95,6 +95,15 @@ impl<'a> Sensors<'a> {
         let frames = self.sim.panorama(self.session_id).await?;
         self.panoramas += 1;
         Ok(frames)
+    }
+
+    /// A panorama at the current pose to pass on to MASMap, in the form the simulator's
+    /// transport delivered it ([`Simulator::panorama_to_relay`]; counted in `panoramas`, not in
+    /// steps).
+    pub async fn panorama_to_relay(&mut self) -> Result<Panorama, BenchError> {
+        let panorama = self.sim.panorama_to_relay(self.session_id).await?;
+        self.panoramas += 1;
+        Ok(panorama)
     }
 }
 

@@ -8,7 +8,7 @@ use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
 
 use crate::memory::ObjectMemoryEntry;
-use crate::{CoreError, Frame};
+use crate::{CoreError, Frame, Panorama};
 
 /// A box in pixel coordinates, measured in pixel edges from the top-left corner (a box over a
 /// whole `w`×`h` image is `[0, w] × [0, h]`).
@@ -297,6 +297,19 @@ pub trait Mapper: Send + Sync {
         frames: &[Frame],
         settings: &MappingSettings,
     ) -> Result<IntegrateReport, CoreError>;
+    /// [`Mapper::integrate`] of a panorama that may still be in the form a transport delivered
+    /// it in: a client of the same transport may pass that form on unchanged; by default the
+    /// frames are decoded (a decoding error is returned) and integrated.
+    async fn integrate_panorama(
+        &self,
+        episode_id: &str,
+        step: u32,
+        panorama: &Panorama,
+        settings: &MappingSettings,
+    ) -> Result<IntegrateReport, CoreError> {
+        self.integrate(episode_id, step, panorama.frames()?, settings)
+            .await
+    }
     /// The episode's object memory (only `classes`, case-insensitive, unless empty).
     async fn objects(
         &self,

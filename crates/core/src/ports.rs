@@ -3,7 +3,7 @@
 use async_trait::async_trait;
 
 use crate::scene::{SceneInfo, SceneSource, SessionInfo, SessionSpec, StepOutcome};
-use crate::{Action, AgentPose, CoreError, Frame};
+use crate::{Action, AgentPose, CoreError, Frame, Panorama};
 
 /// A simulator of homes: many concurrent sessions, each one house and one agent, by id.
 ///
@@ -27,6 +27,12 @@ pub trait Simulator: Send + Sync {
     /// Frames at evenly spaced yaws starting at the current one (12 × 30° by default), taken
     /// without moving the agent or counting steps.
     async fn panorama(&self, session_id: &str) -> Result<Vec<Frame>, CoreError>;
+    /// [`Simulator::panorama`] for a caller that passes the frames on ([`Panorama`]): a client
+    /// may keep them in the form they arrived in and decode them only if asked; by default the
+    /// frames, decoded.
+    async fn panorama_to_relay(&self, session_id: &str) -> Result<Panorama, CoreError> {
+        Ok(Panorama::from_frames(self.panorama(session_id).await?))
+    }
     /// Ground truth of the session's house.
     async fn scene_info(&self, session_id: &str) -> Result<SceneInfo, CoreError>;
     /// Geodesic distance in metres on the navigable grid between two floor points (x, z);

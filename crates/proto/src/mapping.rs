@@ -19,7 +19,7 @@ use tpmddn_core::memory::ObjectMemoryEntry;
 use tpmddn_core::perception::{
     Grid, GridCells, GridLayer, IntegrateReport, Mapper, MappingSettings,
 };
-use tpmddn_core::{CoreError, ErrorKind, Frame};
+use tpmddn_core::{CoreError, ErrorKind, Frame, Panorama};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
@@ -400,7 +400,37 @@ pub struct MappingClient {
     inner: pb::mapping_client::MappingClient<Channel>,
 }
 
+/// The wire frames of `panorama`: as they arrived when it came over gRPC, coded otherwise.
+fn wire_frames(panorama: &Panorama) -> Result<Vec<pb::Frame>, CoreError> {
+    Ok(match panorama.wire::<Vec<pb::Frame>>() {
+        Some(wire) => wire.clone(),
+        None => panorama.frames()?.iter().map(pb::Frame::from).collect(),
+    })
+}
+
 impl MappingClient {
+    /// Sends `Integrate` with wire `frames`.
+    async fn send_integrate(
+        &self,
+        episode_id: &str,
+        step: u32,
+        frames: Vec<pb::Frame>,
+        settings: &MappingSettings,
+    ) -> Result<IntegrateReport, CoreError> {
+        let response = self
+            .inner
+            .clone()
+            .integrate(pb::IntegrateRequest {
+                episode_id: episode_id.to_string(),
+                step,
+                frames,
+                settings: Some(settings_to_wire(settings)),
+            })
+            .await
+            .map_err(|s| error_from_status(&s))?;
+        report_from_wire(response.into_inner()).map_err(|e| bad_response("Integrate", e))
+    }
+
     /// Connects to `endpoint` (`http://host:port` or `host:port`); `InvalidArgument` for a
     /// malformed endpoint, `Unavailable` when unreachable.
     pub async fn connect(endpoint: &str) -> Result<Self, CoreError> {
@@ -441,18 +471,23 @@ impl Mapper for MappingClient {
         frames: &[Frame],
         settings: &MappingSettings,
     ) -> Result<IntegrateReport, CoreError> {
-        let response = self
-            .inner
-            .clone()
-            .integrate(pb::IntegrateRequest {
-                episode_id: episode_id.to_string(),
-                step,
-                frames: frames.iter().map(pb::Frame::from).collect(),
-                settings: Some(settings_to_wire(settings)),
-            })
+        let frames = frames.iter().map(pb::Frame::from).collect();
+        self.send_integrate(episode_id, step, frames, settings)
             .await
-            .map_err(|s| error_from_status(&s))?;
-        report_from_wire(response.into_inner()).map_err(|e| bad_response("Integrate", e))
+    }
+
+    /// A panorama that came over gRPC (from [`crate::simulator::SimulatorClient`]) goes on as
+    /// it arrived, neither decoded nor coded again (the mapping service validates what it
+    /// receives); any other is coded as [`Mapper::integrate`] codes frames.
+    async fn integrate_panorama(
+        &self,
+        episode_id: &str,
+        step: u32,
+        panorama: &Panorama,
+        settings: &MappingSettings,
+    ) -> Result<IntegrateReport, CoreError> {
+        self.send_integrate(episode_id, step, wire_frames(panorama)?, settings)
+            .await
     }
 
     async fn objects(
@@ -509,5 +544,54 @@ impl Mapper for MappingClient {
             .await
             .map_err(|s| error_from_status(&s))?;
         Ok(response.into_inner().objects_removed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use bytes::Bytes;
+    use tpmddn_core::{AgentPose, Intrinsics};
+
+    use super::*;
+
+    fn uniform_frame() -> Frame {
+        let (width, height) = (8, 4);
+        let n = (width * height) as usize;
+        Frame {
+            width,
+            height,
+            rgb: vec![90; n * 3],
+            depth_m: vec![2.0; n],
+            instance: vec![7; n],
+            instance_types: [(7, "Sofa".to_string())].into(),
+            intrinsics: Intrinsics::from_hfov(width, height, 90.0),
+            world_from_camera: nalgebra::Isometry3::identity(),
+            agent_pose: AgentPose::new(1.0, 2.0, 90.0),
+        }
+    }
+
+    #[test]
+    fn a_panorama_from_the_wire_goes_on_as_it_came_and_others_are_coded() {
+        let frame = uniform_frame();
+        // Sent with its RGB raw although runs would be smaller: a relay keeps it raw, where
+        // coding the frame again would send runs.
+        let mut raw = pb::Frame::from(&frame);
+        raw.rgb = Bytes::from(frame.rgb.clone());
+        raw.rgb_runs = Bytes::new();
+        let relayed = Panorama::from_wire(
+            vec![raw.clone()],
+            |_: &Vec<pb::Frame>| -> Result<Vec<Frame>, CoreError> {
+                panic!("a relay must not decode the frames")
+            },
+        );
+        assert_eq!(wire_frames(&relayed).unwrap(), vec![raw]);
+        assert!(!relayed.is_decoded());
+
+        let coded = wire_frames(&Panorama::from_frames(vec![frame.clone()])).unwrap();
+        assert!(coded[0].rgb.is_empty() && !coded[0].rgb_runs.is_empty());
+        assert_eq!(
+            crate::convert::frame_from_wire(coded[0].clone(), "f").unwrap(),
+            frame
+        );
     }
 }

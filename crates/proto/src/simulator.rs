@@ -8,7 +8,7 @@ use tonic::transport::Channel;
 use tonic::{Request, Response, Status};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::{SceneInfo, SessionInfo, SessionSpec, StepOutcome};
-use tpmddn_core::{Action, AgentPose, CoreError, ErrorKind, Frame};
+use tpmddn_core::{Action, AgentPose, CoreError, ErrorKind, Frame, Panorama};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
@@ -268,6 +268,23 @@ impl SimulatorClient {
     fn client(&self) -> pb::simulator_client::SimulatorClient<Channel> {
         self.inner.clone()
     }
+
+    /// The panorama's frames as they came over the wire.
+    async fn wire_panorama(&self, session_id: &str) -> Result<Vec<pb::Frame>, CoreError> {
+        let response = self
+            .client()
+            .panorama(pb::PanoramaRequest {
+                session_id: session_id.to_string(),
+            })
+            .await
+            .map_err(call_error)?;
+        Ok(response.into_inner().frames)
+    }
+}
+
+/// A `Panorama` response's frames, decoded and validated.
+fn panorama_from_wire(frames: Vec<pb::Frame>) -> Result<Vec<Frame>, CoreError> {
+    frames_from_wire(frames, "frames").map_err(|e| bad_response("Panorama", e))
 }
 
 /// The error of a server response that does not convert to the domain (a server bug).
@@ -334,15 +351,17 @@ impl Simulator for SimulatorClient {
     }
 
     async fn panorama(&self, session_id: &str) -> Result<Vec<Frame>, CoreError> {
-        let response = self
-            .client()
-            .panorama(pb::PanoramaRequest {
-                session_id: session_id.to_string(),
-            })
-            .await
-            .map_err(call_error)?;
-        frames_from_wire(response.into_inner().frames, "frames")
-            .map_err(|e| bad_response("Panorama", e))
+        panorama_from_wire(self.wire_panorama(session_id).await?)
+    }
+
+    /// The panorama as it came over the wire (`Vec<pb::Frame>`, the `Bytes` views of the
+    /// received message), decoded and validated only when its frames are asked for; a
+    /// [`crate::mapping::MappingClient`] passes it on as it is.
+    async fn panorama_to_relay(&self, session_id: &str) -> Result<Panorama, CoreError> {
+        Ok(Panorama::from_wire(
+            self.wire_panorama(session_id).await?,
+            |frames: &Vec<pb::Frame>| panorama_from_wire(frames.clone()),
+        ))
     }
 
     async fn scene_info(&self, session_id: &str) -> Result<SceneInfo, CoreError> {

@@ -476,6 +476,50 @@ async fn a_twelve_view_panorama_larger_than_four_mib_arrives_whole() {
 }
 
 #[tokio::test]
+async fn a_panorama_to_relay_keeps_the_wire_form_and_decodes_on_demand_to_the_same_frames() {
+    let fake = Arc::new(FakeSimulator::default());
+    let server = TestServer::start(fake.clone()).await;
+    let client = server.client().await;
+
+    let info = client.create_session(spec(1)).await.unwrap();
+    let panorama = client.panorama_to_relay(&info.session_id).await.unwrap();
+    assert!(
+        !panorama.is_decoded(),
+        "nothing decoded before the frames are asked for"
+    );
+    let wire = panorama
+        .wire::<Vec<pb::Frame>>()
+        .expect("the frames as they came over the wire");
+    assert_eq!(wire.len(), 12);
+    // The wire form is what the server sent: the frames coded as the conversions code them.
+    let expected = fake.panorama(&info.session_id).await.unwrap();
+    let sent: Vec<pb::Frame> = expected.iter().map(pb::Frame::from).collect();
+    assert_eq!(wire, &sent);
+    let frames = panorama.frames().unwrap();
+    assert!(panorama.is_decoded());
+    assert_eq!(frames.len(), expected.len());
+    for (got, want) in frames.iter().zip(&expected) {
+        assert!(
+            got.rgb == want.rgb && got.depth_m == want.depth_m,
+            "pixels differ"
+        );
+        assert!(got.instance == want.instance, "segmentation differs");
+        assert_eq!(got.agent_pose, want.agent_pose);
+    }
+
+    // A malformed frame in the wire form is an error when the frames are asked for, naming it.
+    let mut broken = sent.clone();
+    broken[3].rgb_runs = bytes::Bytes::from_static(&[1, 2, 3]);
+    let bad = tpmddn_core::Panorama::from_wire(broken, |f: &Vec<pb::Frame>| {
+        tpmddn_proto::convert::frames_from_wire(f.clone(), "frames")
+    });
+    let err = bad.frames().unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InvalidArgument);
+    assert!(err.message.contains("frames[3]"), "{}", err.message);
+    server.stop().await;
+}
+
+#[tokio::test]
 async fn port_errors_arrive_with_their_kind_and_message() {
     let server = TestServer::start(Arc::new(FakeSimulator::default())).await;
     let client = server.client().await;

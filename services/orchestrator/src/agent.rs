@@ -51,7 +51,7 @@ use tpmddn_core::planning::{
     ActRequest, CorrectOutcome, CorrectRequest, Correction, FailureEvent, GridCell, NoPathReason,
     Plan, PlanOutcome, PlanRequest, PlanTarget, Planner, PlannerSettings, PlanningGrid, Policy,
 };
-use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError, ErrorKind, Frame};
+use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError, ErrorKind, Frame, Panorama};
 
 use crate::executor::{EpisodeEvent, StatusJudgement, StepRecord, Tempo};
 
@@ -280,8 +280,9 @@ pub struct TempoAgent {
     stats: TempoStats,
     ddn_types: Vec<String>,
     start: Option<AgentPose>,
-    /// The latest panorama's views (taken where the agent stands during a slow round).
-    panorama: Vec<Frame>,
+    /// The latest panorama's views (taken where the agent stands during a slow round), decoded
+    /// only when looked at.
+    panorama: Panorama,
     /// Object-memory ids of the objects the agent has already stopped at.
     stopped_at: Vec<u64>,
     /// Targets no path was found to, with where the agent stood then ((x, z), world frame,
@@ -326,7 +327,7 @@ impl TempoAgent {
             stats: TempoStats::default(),
             ddn_types: Vec::new(),
             start: None,
-            panorama: Vec::new(),
+            panorama: Panorama::default(),
             stopped_at: Vec::new(),
             unplannable: Vec::new(),
         }
@@ -456,18 +457,20 @@ impl TempoAgent {
 
     /// Integrates a panorama, refreshes object memory and the planning grid.
     async fn perceive(&mut self, sensors: &mut Sensors<'_>) -> Result<(), BenchError> {
-        let frames = sensors.panorama().await?;
+        // Over gRPC the panorama goes on to the mapping service as the simulator sent it; the
+        // agent decodes it only if a target is in reach in one of its views.
+        let panorama = sensors.panorama_to_relay().await?;
         self.services
             .mapper
-            .integrate(
+            .integrate_panorama(
                 &self.episode_key,
                 sensors.steps,
-                &frames,
+                &panorama,
                 &self.settings.mapping,
             )
             .await
             .map_err(err)?;
-        self.panorama = frames;
+        self.panorama = panorama;
         self.objects = self
             .services
             .mapper
@@ -706,7 +709,7 @@ impl TempoAgent {
             );
             let fast_allowed = !matches!(self.settings.variant, Variant::InstructNavLike);
             if !target.explore && fast_allowed && near <= self.settings.fast_radius_m {
-                let view = self.panorama_view(pose, &target);
+                let view = self.panorama_view(pose, &target)?;
                 self.target = Some(target);
                 match view {
                     // In reach and in one of the panorama's views already: stop here.
@@ -1079,21 +1082,25 @@ impl TempoAgent {
     }
 
     /// The view of the latest panorama (taken at `pose`) that shows `target`'s class within
-    /// ε_dis, when the remembered object is within ε_dis less a 0.15 m margin of `pose`.
-    fn panorama_view(&self, pose: AgentPose, target: &Target) -> Option<Frame> {
+    /// ε_dis, when the remembered object is within ε_dis less a 0.15 m margin of `pose`; an
+    /// error when the panorama's frames do not decode.
+    fn panorama_view(&self, pose: AgentPose, target: &Target) -> Result<Option<Frame>, BenchError> {
         if target.explore
             || target.plan_target().distance_xz(pose.x, pose.z) > self.settings.fast_radius_m - 0.15
         {
-            return None;
+            return Ok(None);
         }
-        self.panorama
+        Ok(self
+            .panorama
+            .frames()
+            .map_err(err)?
             .iter()
             .find(|f| {
                 visible_types_within(f, self.settings.fast_radius_m)
                     .iter()
                     .any(|t| t.eq_ignore_ascii_case(&target.object_class))
             })
-            .cloned()
+            .cloned())
     }
 
     /// Whether the target's remembered floor box is within ε_dis (less a 0.15 m margin) of
@@ -1270,7 +1277,7 @@ impl Agent for TempoAgent {
         self.instruction = task.instruction.to_string();
         self.max_steps = task.max_steps;
         self.start = Some(task.start_pose);
-        self.panorama.clear();
+        self.panorama = Panorama::default();
         self.stopped_at.clear();
         self.unplannable.clear();
         self.targets.clear();
