@@ -90,17 +90,10 @@ impl<'a> Sensors<'a> {
         Ok(self.sim.observe(self.session_id).await?)
     }
 
-    /// A panorama at the current pose (counted in `panoramas`, not in steps).
-    pub async fn panorama(&mut self) -> Result<Vec<Frame>, BenchError> {
-        let frames = self.sim.panorama(self.session_id).await?;
-        self.panoramas += 1;
-        Ok(frames)
-    }
-
-    /// A panorama at the current pose to pass on to MASMap, in the form the simulator's
-    /// transport delivered it ([`Simulator::panorama_to_relay`]; counted in `panoramas`, not in
-    /// steps).
-    pub async fn panorama_to_relay(&mut self) -> Result<Panorama, BenchError> {
+    /// A panorama at the current pose (counted in `panoramas`, not in steps), in the form the
+    /// simulator's transport delivered it ([`Simulator::panorama_to_relay`]): its frames come
+    /// from [`Panorama::frames`], and a mapper of the same transport takes it as it is.
+    pub async fn panorama(&mut self) -> Result<Panorama, BenchError> {
         let panorama = self.sim.panorama_to_relay(self.session_id).await?;
         self.panoramas += 1;
         Ok(panorama)

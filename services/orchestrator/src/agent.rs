@@ -459,7 +459,7 @@ impl TempoAgent {
     async fn perceive(&mut self, sensors: &mut Sensors<'_>) -> Result<(), BenchError> {
         // Over gRPC the panorama goes on to the mapping service as the simulator sent it; the
         // agent decodes it only if a target is in reach in one of its views.
-        let panorama = sensors.panorama_to_relay().await?;
+        let panorama = sensors.panorama().await?;
         self.services
             .mapper
             .integrate_panorama(
