@@ -14,14 +14,15 @@ use std::sync::{Arc, OnceLock};
 
 use crate::{CoreError, Frame};
 
-/// Decodes a transport's form of the frames (the errors say what was malformed).
-type Decode = dyn Fn(&(dyn Any + Send + Sync)) -> Result<Vec<Frame>, CoreError> + Send + Sync;
+/// Decodes the transport's form a panorama holds (the errors say what was malformed).
+type Decode = dyn Fn() -> Result<Vec<Frame>, CoreError> + Send + Sync;
 
 /// A panorama's frames (camera frames in the world frame, as [`Frame`] says), decoded on first
-/// use when they arrived in a transport's form. Cloning shares the frames.
+/// use when they arrived in a transport's form. Cloning shares the frames. The default is a
+/// panorama of no frames.
 #[derive(Clone, Default)]
 pub struct Panorama {
-    /// The transport's form and how to decode it; `None`: the frames were given decoded.
+    /// The transport's form and its decoder; `None`: the frames were given decoded.
     wire: Option<(Arc<dyn Any + Send + Sync>, Arc<Decode>)>,
     /// The decoded frames, or why they could not be decoded (set once).
     frames: Arc<OnceLock<Result<Vec<Frame>, CoreError>>>,
@@ -42,15 +43,11 @@ impl Panorama {
         wire: W,
         decode: impl Fn(&W) -> Result<Vec<Frame>, CoreError> + Send + Sync + 'static,
     ) -> Self {
-        let decode: Arc<Decode> =
-            Arc::new(
-                move |any: &(dyn Any + Send + Sync)| match any.downcast_ref::<W>() {
-                    Some(w) => decode(w),
-                    None => Err(CoreError::internal("a panorama's wire form changed type")),
-                },
-            );
+        let wire = Arc::new(wire);
+        let held = Arc::clone(&wire);
+        let decode: Arc<Decode> = Arc::new(move || decode(&held));
         Panorama {
-            wire: Some((Arc::new(wire), decode)),
+            wire: Some((wire, decode)),
             frames: Arc::new(OnceLock::new()),
         }
     }
@@ -59,8 +56,8 @@ impl Panorama {
     /// does not decode.
     pub fn frames(&self) -> Result<&[Frame], CoreError> {
         let decoded = self.frames.get_or_init(|| match &self.wire {
-            Some((wire, decode)) => decode(wire.as_ref()),
-            // `from_frames` and `default` set the frames; nothing else builds a panorama.
+            Some((_, decode)) => decode(),
+            // Only the default panorama has neither frames nor a wire form.
             None => Ok(Vec::new()),
         });
         match decoded {
