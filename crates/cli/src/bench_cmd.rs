@@ -10,9 +10,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::generate::split_path;
+use tpmddn_core::planning::PlannerSettings;
 use tpmddn_orchestrator::bench::{markdown, run_bench};
 use tpmddn_orchestrator::executor::{EpisodeRun, EpisodeSelection, RunSpec};
-use tpmddn_orchestrator::runner::Executor;
+use tpmddn_orchestrator::runner::{Executor, check_settings};
 use tpmddn_orchestrator::wiring::{
     LocalConfig, ORACLE_TYPES_BACKEND, dataset_type_oracle, local_reasoner_backends,
     local_segmenters, local_services, loopback_services,
@@ -47,6 +48,24 @@ pub struct BenchArgs {
     /// Step budget Len_max overriding the episodes' own (50; 150 for test-long).
     #[arg(long)]
     max_steps: Option<u32>,
+    /// ε_dis, metres: a subtask is found within this planar distance of a satisfying object
+    /// (the evaluator), and AWMSystem's fast tempo takes over within it (the paper's 1.5).
+    #[arg(long, default_value_t = tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M)]
+    success_distance: f64,
+    /// n_tolerance: consecutive failures on a target before LocateLLM is told to avoid it
+    /// (the paper's 2).
+    #[arg(long, default_value_t = tpmddn_core::decision::N_TOLERANCE)]
+    n_tolerance: u32,
+    /// τ_obs, metres: floor nearer an obstacle than this has affordance 0 (the paper's 0.25).
+    #[arg(long, default_value_t = PlannerSettings::default().tau_obs_m)]
+    tau_obs: f64,
+    /// n_waypoint: move steps between waypoints, where the slow tempo plans again (4).
+    #[arg(long, default_value_t = PlannerSettings::default().n_waypoint)]
+    n_waypoint: u32,
+    /// n_block: move steps between waypoints on the first segment of a path the Adaptive
+    /// Error Corrector planned after a failure (1).
+    #[arg(long, default_value_t = PlannerSettings::default().n_block)]
+    n_block: u32,
     /// Episodes run at once, and the async runtime's worker threads (default: twice the
     /// machine's cores, since an episode often waits on the memory bank's SQLite thread or,
     /// over gRPC, on the transport).
@@ -115,6 +134,29 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             path.display()
         );
     }
+    if args.episodes == Some(0) {
+        bail!("--episodes must be at least 1 (leave it out to run the whole split)");
+    }
+    let mut spec = RunSpec::split(args.split.clone(), Method::Awm);
+    spec.selection = EpisodeSelection::Dataset {
+        split: args.split.clone(),
+        episode_ids: Vec::new(),
+        limit: args.episodes.unwrap_or(0),
+    };
+    spec.repeats = args.repeats;
+    spec.seed = args.seed;
+    spec.max_steps = args.max_steps;
+    spec.success_distance_m = Some(args.success_distance);
+    spec.n_tolerance = args.n_tolerance;
+    spec.planner.tau_obs_m = args.tau_obs;
+    spec.planner.n_waypoint = args.n_waypoint;
+    spec.planner.n_block = args.n_block;
+    if args.reasoner == ReasonerChoice::OracleTypes {
+        spec.reasoner_backend = ORACLE_TYPES_BACKEND.to_string();
+    }
+    spec.segmenter = args.detector.segmenter().to_string();
+    // Out-of-range settings are refused before anything is installed, started or run.
+    check_settings(&spec).map_err(|e| anyhow::anyhow!("{}", e.message))?;
     let split = Split::load(&path, Catalogue::embedded().object_types())
         .with_context(|| format!("loading split {:?}", args.split))?;
     let dataset = Arc::new(Dataset::new([split]));
@@ -176,19 +218,6 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             Executor::new(dataset, simulator, engine, services, run_prefix)
                 .with_options(local_reasoner_backends(&config), local_segmenters()),
         );
-        let mut spec = RunSpec::split(args.split.clone(), Method::Awm);
-        spec.selection = EpisodeSelection::Dataset {
-            split: args.split.clone(),
-            episode_ids: Vec::new(),
-            limit: args.episodes.unwrap_or(0),
-        };
-        spec.repeats = args.repeats.max(1);
-        spec.seed = args.seed;
-        spec.max_steps = args.max_steps;
-        if args.reasoner == ReasonerChoice::OracleTypes {
-            spec.reasoner_backend = ORACLE_TYPES_BACKEND.to_string();
-        }
-        spec.segmenter = args.detector.segmenter().to_string();
         let total = executor.resolve(&spec).await?.len() as u64 * u64::from(spec.repeats);
         let bar = ProgressBar::new(total * methods.len() as u64);
         bar.set_style(ProgressStyle::with_template(

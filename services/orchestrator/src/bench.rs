@@ -97,6 +97,86 @@ const DEFAULT_REASONER: &str = tpmddn_decision::embedded::BACKEND_NAME;
 /// The detector of a run that names none (the simulator's instance segmentation).
 const DEFAULT_DETECTOR: &str = tpmddn_mapping::GROUND_TRUTH;
 
+/// The paper's constants a benchmark ran with (Table 1 is read at the paper's values; a run
+/// that sets others says so in its report).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BenchSettings {
+    /// ε_dis: a subtask is found within this planar distance of a satisfying object, metres
+    /// (the paper's 1.5); also where AWMSystem's fast tempo takes over.
+    pub success_distance_m: f64,
+    /// Len_max, steps; `None`: each episode's own (50; 150 for `test-long`).
+    pub max_steps: Option<u32>,
+    /// n_tolerance: consecutive failures on a target before LocateLLM is told to avoid it
+    /// (the paper's 2).
+    pub n_tolerance: u32,
+    /// τ_obs: cells nearer an obstacle have affordance 0, metres (the paper's 0.25).
+    pub tau_obs_m: f64,
+    /// n_waypoint: waypoint spacing in normal operation, move steps (4).
+    pub n_waypoint: u32,
+    /// n_block: waypoint spacing on a corrected path's first segment, move steps (1).
+    pub n_block: u32,
+    /// Times each episode ran.
+    pub repeats: u32,
+    /// The run's base seed.
+    pub seed: u64,
+}
+
+impl BenchSettings {
+    /// The settings `spec` runs with.
+    pub fn of(spec: &RunSpec) -> Self {
+        BenchSettings {
+            success_distance_m: spec
+                .success_distance_m
+                .unwrap_or(tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M),
+            max_steps: spec.max_steps,
+            n_tolerance: spec.n_tolerance,
+            tau_obs_m: spec.planner.tau_obs_m,
+            n_waypoint: spec.planner.n_waypoint,
+            n_block: spec.planner.n_block,
+            repeats: spec.repeats.max(1),
+            seed: spec.seed,
+        }
+    }
+
+    /// The paper's values (and the planner's defaults where the paper gives none), one run
+    /// of each episode, seed 0.
+    pub fn paper() -> Self {
+        BenchSettings::of(&RunSpec::split("", Method::Awm))
+    }
+
+    /// Each constant as `name value`, and whether it is the paper's value.
+    fn listed(&self) -> Vec<(String, bool)> {
+        let paper = BenchSettings::paper();
+        let len_max = match self.max_steps {
+            Some(n) => format!("Len_max {n}"),
+            None => "Len_max each episode's own (50; 150 for `test-long`)".to_string(),
+        };
+        vec![
+            (
+                format!("ε_dis {} m", self.success_distance_m),
+                self.success_distance_m == paper.success_distance_m,
+            ),
+            (len_max, self.max_steps.is_none()),
+            (
+                format!("n_tolerance {}", self.n_tolerance),
+                self.n_tolerance == paper.n_tolerance,
+            ),
+            (
+                format!("τ_obs {} m", self.tau_obs_m),
+                self.tau_obs_m == paper.tau_obs_m,
+            ),
+            (
+                format!("n_waypoint {}", self.n_waypoint),
+                self.n_waypoint == paper.n_waypoint,
+            ),
+            (
+                format!("n_block {}", self.n_block),
+                self.n_block == paper.n_block,
+            ),
+        ]
+    }
+}
+
 /// A finished benchmark.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BenchReport {
@@ -112,6 +192,8 @@ pub struct BenchReport {
     /// The detector MASMap used in every row (`ground-truth` unless a run names another;
     /// `awm-noisy` uses the noisy one whatever this says).
     pub detector: String,
+    /// The paper's constants the rows ran with.
+    pub settings: BenchSettings,
     /// The rows, in the order run.
     pub methods: Vec<MethodReport>,
     /// `awm` against every other row but `oracle`, episode by episode (empty when `awm` did
@@ -278,6 +360,7 @@ pub async fn run_bench(
         concurrency,
         reasoner,
         detector,
+        settings: BenchSettings::of(spec),
         methods: rows,
         comparisons,
         best_baseline,
@@ -451,6 +534,7 @@ pub fn markdown(report: &BenchReport) -> String {
          divided by its episodes.",
         report.concurrency
     );
+    settings_markdown(&mut s, &report.settings);
     comparisons_markdown(&mut s, report);
     endings_markdown(&mut s, report);
     if report.reasoner != DEFAULT_REASONER {
@@ -464,6 +548,35 @@ pub fn markdown(report: &BenchReport) -> String {
         );
     }
     s
+}
+
+/// The constants the rows ran with; those that are not the paper's are named apart.
+fn settings_markdown(s: &mut String, settings: &BenchSettings) {
+    let listed = settings.listed();
+    let all: Vec<&str> = listed.iter().map(|(text, _)| text.as_str()).collect();
+    let _ = write!(s, "\nSettings: {}", all.join(", "));
+    let _ = write!(
+        s,
+        "; {} run{} of each episode, seed {}.",
+        settings.repeats,
+        if settings.repeats == 1 { "" } else { "s" },
+        settings.seed
+    );
+    let changed: Vec<&str> = listed
+        .iter()
+        .filter(|(_, paper)| !paper)
+        .map(|(text, _)| text.as_str())
+        .collect();
+    if changed.is_empty() {
+        let _ = writeln!(s, " These are the paper's values.");
+    } else {
+        let _ = writeln!(
+            s,
+            " **Not the paper's settings: {}.** The paper's Table 1 is read at ε_dis 1.5 m, \
+             Len_max 50, n_tolerance 2, τ_obs 0.25 m.",
+            changed.join(", ")
+        );
+    }
 }
 
 /// How each row's episodes ended, as a Markdown table (nothing without rows).
@@ -539,6 +652,7 @@ mod tests {
             concurrency: 4,
             reasoner: reasoner.into(),
             detector: detector.into(),
+            settings: BenchSettings::paper(),
             methods: Vec::new(),
             comparisons: Vec::new(),
             best_baseline: None,
@@ -750,5 +864,37 @@ mod tests {
         );
         let oracle = markdown(&report(DEFAULT_DETECTOR, "oracle-types"));
         assert!(oracle.contains("**Reasoner `oracle-types`"), "{oracle}");
+    }
+
+    #[test]
+    fn the_report_lists_its_settings_and_names_those_not_the_paper_s() {
+        let plain = markdown(&report(DEFAULT_DETECTOR, DEFAULT_REASONER));
+        assert!(
+            plain.contains(
+                "Settings: ε_dis 1.5 m, Len_max each episode's own (50; 150 for `test-long`), \
+                 n_tolerance 2, τ_obs 0.25 m, n_waypoint 4, n_block 1; 1 run of each episode, \
+                 seed 0. These are the paper's values."
+            ),
+            "{plain}"
+        );
+        let mut spec = RunSpec::split("test", Method::Awm);
+        spec.planner.n_waypoint = 2;
+        spec.max_steps = Some(100);
+        spec.repeats = 3;
+        let mut changed = report(DEFAULT_DETECTOR, DEFAULT_REASONER);
+        changed.settings = BenchSettings::of(&spec);
+        assert_eq!(changed.settings.n_waypoint, 2);
+        assert_eq!(changed.settings.tau_obs_m, 0.25);
+        let md = markdown(&changed);
+        assert!(md.contains("3 runs of each episode"), "{md}");
+        assert!(
+            md.contains("**Not the paper's settings: Len_max 100, n_waypoint 2.**"),
+            "{md}"
+        );
+        assert!(!md.contains("These are the paper's values"), "{md}");
+        let json = serde_json::to_value(&changed).unwrap();
+        assert_eq!(json["settings"]["n_waypoint"], 2);
+        assert_eq!(json["settings"]["max_steps"], 100);
+        assert_eq!(json["settings"]["success_distance_m"], 1.5);
     }
 }

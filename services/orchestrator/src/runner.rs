@@ -520,6 +520,31 @@ fn bench_error(e: BenchError) -> CoreError {
     }
 }
 
+/// Checks a run's settings (repeats, Len_max, ε_dis, n_tolerance, the planner's), which need
+/// no dataset or service: the message names the setting that is out of range.
+pub fn check_settings(spec: &RunSpec) -> Result<(), CoreError> {
+    if spec.repeats == 0 {
+        return Err(CoreError::invalid_argument("repeats must be at least 1"));
+    }
+    if spec.max_steps == Some(0) {
+        return Err(CoreError::invalid_argument("max_steps must be at least 1"));
+    }
+    if spec.n_tolerance == 0 {
+        return Err(CoreError::invalid_argument(
+            "n_tolerance must be at least 1 (failures on a target before it is avoided)",
+        ));
+    }
+    if let Some(d) = spec.success_distance_m
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(CoreError::invalid_argument(
+            "success_distance_m must be a positive number of metres",
+        ));
+    }
+    spec.planner.validate()?;
+    Ok(())
+}
+
 #[async_trait]
 impl RunExecutor for Executor {
     fn capabilities(&self) -> Capabilities {
@@ -537,20 +562,7 @@ impl RunExecutor for Executor {
     }
 
     async fn resolve(&self, spec: &RunSpec) -> Result<Vec<String>, CoreError> {
-        if spec.repeats == 0 {
-            return Err(CoreError::invalid_argument("repeats must be at least 1"));
-        }
-        if spec.max_steps == Some(0) {
-            return Err(CoreError::invalid_argument("max_steps must be at least 1"));
-        }
-        if let Some(d) = spec.success_distance_m
-            && !(d.is_finite() && d > 0.0)
-        {
-            return Err(CoreError::invalid_argument(
-                "success_distance_m must be a positive number of metres",
-            ));
-        }
-        spec.planner.validate()?;
+        check_settings(spec)?;
         if !spec.segmenter.is_empty() && !self.segmenters.contains(&spec.segmenter) {
             return Err(CoreError::invalid_argument(format!(
                 "unknown segmenter {:?}; known: {}",
