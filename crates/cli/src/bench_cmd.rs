@@ -49,7 +49,8 @@ pub struct BenchArgs {
     #[arg(long)]
     max_steps: Option<u32>,
     /// ε_dis, metres: a subtask is found within this planar distance of a satisfying object
-    /// (the evaluator), and AWMSystem's fast tempo takes over within it (the paper's 1.5).
+    /// (the evaluator), AWMSystem's fast tempo takes over within it, and StatusMLLM confirms
+    /// only objects within it (the paper's 1.5).
     #[arg(long, default_value_t = tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M)]
     success_distance: f64,
     /// n_tolerance: consecutive failures on a target before LocateLLM is told to avoid it

@@ -445,6 +445,9 @@ pub struct StatusRequest {
     pub context: Option<EpisodeContext>,
     /// The current frame `I^t_1`.
     pub frame: Frame,
+    /// ε_dis for this judgement: an object farther than this planar distance from the camera,
+    /// metres, does not complete a subtask; `None`: the backend's own (1.5, the paper's).
+    pub success_distance_m: Option<f64>,
 }
 
 /// StatusMLLM's answer: `(Sub_cur, Reason, Sub^t_Status)`.

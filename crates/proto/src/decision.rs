@@ -390,6 +390,7 @@ impl From<StatusRequest> for pb::StatusRequest {
             reasoner: Some(r.reasoner.into()),
             context: r.context.map(Into::into),
             frame: Some(r.frame.into()),
+            success_distance_m: r.success_distance_m,
         }
     }
 }
@@ -405,6 +406,7 @@ impl TryFrom<pb::StatusRequest> for StatusRequest {
                 .map(|c| context_from_wire(c, "context"))
                 .transpose()?,
             frame: frame_from_wire(required(r.frame, "frame")?, "frame")?,
+            success_distance_m: r.success_distance_m,
         })
     }
 }

@@ -270,6 +270,7 @@ async fn the_three_services_round_trip_over_grpc() {
             reasoner: ReasonerSpec::backend("openai"),
             context: Some(context()),
             frame: frame(),
+            success_distance_m: Some(2.0),
         })
         .await
         .unwrap();
@@ -277,6 +278,7 @@ async fn the_three_services_round_trip_over_grpc() {
     assert_eq!(s.status, vec![true, false]);
     let seen = fake.last_status.lock().unwrap().clone().unwrap();
     assert_eq!(seen.frame, frame());
+    assert_eq!(seen.success_distance_m, Some(2.0));
     assert_eq!(seen.reasoner.backend, "openai");
 
     // Health reports each service.

@@ -266,13 +266,16 @@ impl EmbeddedBackend {
         self.inner.locate(context, exclusions)
     }
 
-    /// StatusMLLM on a prepared context (blocking).
+    /// StatusMLLM on a prepared context (blocking): the pending subtasks a detection in
+    /// `frame` within `reach_m` (ε_dis, metres; `None`: [`EmbeddedConfig::success_distance_m`])
+    /// confirms.
     pub fn judge(
         &self,
         context: &EpisodeContext,
         frame: &Frame,
+        reach_m: Option<f64>,
     ) -> Result<EmbeddedJudgement, CoreError> {
-        self.inner.judge(context, frame)
+        self.inner.judge(context, frame, reach_m)
     }
 
     async fn run<T: Send + 'static>(
@@ -590,11 +593,15 @@ impl Inner {
         best as f64 * width
     }
 
+    /// StatusMLLM's verdict on `frame`: the pending subtasks a detection within `reach_m`
+    /// (ε_dis, metres; `None`: the configured one) confirms.
     fn judge(
         &self,
         context: &EpisodeContext,
         frame: &Frame,
+        reach_m: Option<f64>,
     ) -> Result<EmbeddedJudgement, CoreError> {
+        let reach_m = reach_m.unwrap_or(self.config.success_distance_m);
         let seen: Vec<Detection> = detections(frame)
             .into_iter()
             .filter(|d| d.area_fraction >= self.config.min_area_fraction)
@@ -602,10 +609,7 @@ impl Inner {
         let last_target = context.target_memory.last();
         // Every pending subtask a detection in reach confirms, with its best detection.
         let mut confirmed: Vec<(f32, u32, &Detection)> = Vec::new();
-        for d in seen
-            .iter()
-            .filter(|d| d.distance_m <= self.config.success_distance_m)
-        {
+        for d in seen.iter().filter(|d| d.distance_m <= reach_m) {
             for k in context.pending() {
                 let subtask = &context.subtasks[k as usize];
                 let ranks = self.rank(&subtask.text)?;
@@ -638,10 +642,7 @@ impl Inner {
             Some((_, k, d)) => {
                 let mut reason = format!(
                     "{} is in view {:.2} m away (within {:.2} m) and fits subtask {k} \"{}\"",
-                    d.object_type,
-                    d.distance_m,
-                    self.config.success_distance_m,
-                    context.subtasks[k as usize].text
+                    d.object_type, d.distance_m, reach_m, context.subtasks[k as usize].text
                 );
                 for &(_, other, od) in &confirmed {
                     status[other as usize] = true;
@@ -671,7 +672,7 @@ impl Inner {
                     } else {
                         format!(
                             "nothing within {:.2} m fits a pending subtask (in view: {})",
-                            self.config.success_distance_m,
+                            reach_m,
                             listed.join(", ")
                         )
                     },
@@ -800,7 +801,10 @@ impl StatusMllm for EmbeddedBackend {
             })).collect::<Vec<_>>(),
         });
         let frame = request.frame;
-        let result = self.run(move |inner| inner.judge(&context, &frame)).await;
+        let reach = request.success_distance_m;
+        let result = self
+            .run(move |inner| inner.judge(&context, &frame, reach))
+            .await;
         match result {
             Ok((j, latency)) => {
                 let answer = json!({"completed_subtask": j.completed_subtask, "reason": j.reason, "status": j.status});

@@ -677,7 +677,12 @@ impl StatusMllm for OpenAiBackend {
     async fn update_status(&self, request: StatusRequest) -> Result<StatusAnswer, CoreError> {
         let context = prepare_status(&request)?;
         let seen = describe(&detections(&request.frame));
-        let distance = format!("{:.2}", self.config.success_distance_m);
+        let distance = format!(
+            "{:.2}",
+            request
+                .success_distance_m
+                .unwrap_or(self.config.success_distance_m)
+        );
         let user = STATUS_V1.render_user(&[
             ("instruction", context.instruction.as_str()),
             (

@@ -10,7 +10,7 @@ use tpmddn_core::decision::{
     StatusMllm, StatusRequest, Subtask,
 };
 use tpmddn_core::memory::{ObjectMemoryEntry, TargetFeedback, TargetMemoryEntry};
-use tpmddn_core::{AgentPose, Frame, Intrinsics};
+use tpmddn_core::{AgentPose, ErrorKind, Frame, Intrinsics};
 use tpmddn_decision::embed::cosine;
 use tpmddn_decision::{EmbeddedBackend, EmbeddedConfig, InMemoryCallLog, ModelFiles};
 
@@ -352,6 +352,7 @@ fn status_request(context: &EpisodeContext, frame: Frame) -> StatusRequest {
         reasoner: ReasonerSpec::default(),
         context: Some(context.clone()),
         frame,
+        success_distance_m: None,
     }
 }
 
@@ -395,6 +396,26 @@ async fn status_completes_a_subtask_only_when_a_fitting_object_is_close() {
     let unrelated = b.update_status(judge("Plunger", 1.0)).await.unwrap();
     assert_eq!(unrelated.completed_subtask, None, "{}", unrelated.reason);
     assert_eq!(unrelated.status, vec![false, false]);
+}
+
+#[tokio::test]
+async fn status_judges_within_the_request_s_success_distance() {
+    let b = model_or_skip!();
+    let c = context(&["sit down and watch a film"], vec![]);
+    // A television 1.8 m away: beyond the default 1.5 m, within a run's ε_dis of 2 m.
+    let mut request = status_request(&c, frame_with("Television", 1.8));
+    let default = b.update_status(request.clone()).await.unwrap();
+    assert_eq!(default.completed_subtask, None, "{}", default.reason);
+    request.success_distance_m = Some(2.0);
+    let wider = b.update_status(request.clone()).await.unwrap();
+    assert_eq!(wider.completed_subtask, Some(0), "{}", wider.reason);
+    assert!(wider.reason.contains("within 2.00 m"), "{}", wider.reason);
+    for bad in [0.0, -1.0, f64::NAN, 25.0] {
+        request.success_distance_m = Some(bad);
+        let e = b.update_status(request.clone()).await.unwrap_err();
+        assert_eq!(e.kind, ErrorKind::InvalidArgument, "{bad}: {e:?}");
+        assert!(e.message.contains("success_distance_m"), "{}", e.message);
+    }
 }
 
 #[tokio::test]

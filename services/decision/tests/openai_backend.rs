@@ -537,6 +537,7 @@ async fn status_sends_the_frame_as_png_with_its_detections() {
             reasoner: ReasonerSpec::default(),
             context: Some(context),
             frame: sofa_frame(),
+            success_distance_m: Some(2.0),
         })
         .await
         .unwrap();
@@ -551,7 +552,8 @@ async fn status_sends_the_frame_as_png_with_its_detections() {
     let content = &request["messages"][1]["content"];
     let text = content[0]["text"].as_str().unwrap();
     assert!(text.contains("Sofa (instance 9)"), "{text}");
-    assert!(text.contains("within 1.50 m"), "{text}");
+    // The request's ε_dis, not the backend's 1.5 m.
+    assert!(text.contains("within 2.00 m"), "{text}");
     let url = content[1]["image_url"]["url"].as_str().unwrap();
     let b64 = url
         .strip_prefix("data:image/png;base64,")
@@ -585,6 +587,7 @@ async fn text_only_models_get_no_image() {
             reasoner: ReasonerSpec::default(),
             context: Some(locate_context(vec![])),
             frame: sofa_frame(),
+            success_distance_m: None,
         })
         .await
         .unwrap();
@@ -768,6 +771,7 @@ async fn the_service_routes_by_name_and_falls_back() {
             reasoner: ReasonerSpec::default(),
             context: Some(locate_context(Vec::new())),
             frame: sofa_frame(),
+            success_distance_m: None,
         })
         .await
         .unwrap();

@@ -1016,6 +1016,7 @@ impl TempoAgent {
             reasoner: self.settings.reasoner.clone(),
             context: Some(self.context(pose, step)),
             frame,
+            success_distance_m: Some(self.settings.fast_radius_m),
         };
         let judged = self
             .services

@@ -792,8 +792,9 @@ async fn succeeded_run(
     panic!("run {run_id} did not end within 120 s");
 }
 
-/// The embedded reasoner, except that StatusMLLM rejects every arrival.
-struct RejectingStatus(Arc<dyn Reasoner>);
+/// The embedded reasoner, except that StatusMLLM rejects every arrival (and keeps the ε_dis
+/// each request named).
+struct RejectingStatus(Arc<dyn Reasoner>, std::sync::Mutex<Vec<Option<f64>>>);
 
 #[async_trait::async_trait]
 impl BreakLlm for RejectingStatus {
@@ -812,6 +813,9 @@ impl LocateLlm for RejectingStatus {
 #[async_trait::async_trait]
 impl StatusMllm for RejectingStatus {
     async fn update_status(&self, request: StatusRequest) -> Result<StatusAnswer, CoreError> {
+        if let Ok(mut seen) = self.1.lock() {
+            seen.push(request.success_distance_m);
+        }
         let status = request
             .context
             .as_ref()
@@ -831,10 +835,16 @@ async fn awm_stops_at_every_arrival_whatever_status_mllm_says() {
     let Some(model_dir) = model_dir() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let mut services = memory_db_services(&dir, model_dir).await;
-    services.reasoner = Arc::new(RejectingStatus(services.reasoner.clone()));
+    let rejecting = Arc::new(RejectingStatus(
+        services.reasoner.clone(),
+        std::sync::Mutex::new(Vec::new()),
+    ));
+    services.reasoner = rejecting.clone();
     let engine = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(val_dataset(), engine.clone(), engine, services, "t/");
-    let awm = spec(Method::Awm);
+    let mut awm = spec(Method::Awm);
+    // A run's ε_dis reaches StatusMLLM (the evaluator and the fast tempo use it too).
+    awm.success_distance_m = Some(1.75);
     let ids = executor.resolve(&awm).await.expect("resolves");
     let (mut judged, mut credited) = (0, 0);
     for id in &ids {
@@ -856,4 +866,7 @@ async fn awm_stops_at_every_arrival_whatever_status_mllm_says() {
     // With every arrival rejected the agent keeps looking, and its Dones are still scored.
     assert!(judged >= ids.len(), "{judged} judgements");
     assert!(credited >= 2, "{credited} subtasks credited");
+    let seen = rejecting.1.lock().expect("not poisoned").clone();
+    assert_eq!(seen.len(), judged);
+    assert!(seen.iter().all(|d| *d == Some(1.75)), "{seen:?}");
 }
