@@ -258,7 +258,7 @@ impl PlanTarget {
 
 /// Planner settings: the paper's values where it gives them (τ_obs = 0.25 m, MoveAhead 0.25 m,
 /// Rotate 30°), otherwise the defaults of `tpmddn.v1.PlannerSettings` (planner.proto). The last
-/// three fields are not on the wire; the service always uses their defaults.
+/// two fields are not on the wire; the service always uses their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlannerSettings {
     /// Obstacle avoidance distance τ_obs, metres: navigable cells nearer an obstacle cell have
@@ -289,7 +289,7 @@ pub struct PlannerSettings {
     pub loop_repeats: u32,
     /// "Near the target": goal cells lie within this distance of the target point set, metres.
     /// Default 1.35, so that the agent ends within the paper's ε_dis = 1.5 m even with the
-    /// last move's rounding. Not on the wire.
+    /// last move's rounding ([`goal_radius_for`] of another ε_dis).
     pub goal_radius_m: f64,
     /// Weight w of the affordance in the A* step cost `length · (1 + w · (1 − a))`. Default 1.
     /// Not on the wire.
@@ -297,6 +297,15 @@ pub struct PlannerSettings {
     /// Most cells A* may expand before it answers "unreachable" (bounds the planning time).
     /// Default 2,000,000. Not on the wire.
     pub max_expansions: u32,
+}
+
+/// The margin between ε_dis and the planner's goal radius, metres: the last move's rounding.
+pub const GOAL_RADIUS_MARGIN_M: f64 = 0.15;
+
+/// The planner's goal radius for success distance `success_distance_m` (ε_dis, metres): ε_dis
+/// less [`GOAL_RADIUS_MARGIN_M`], at least 0.05 m.
+pub fn goal_radius_for(success_distance_m: f64) -> f64 {
+    (success_distance_m - GOAL_RADIUS_MARGIN_M).max(0.05)
 }
 
 impl Default for PlannerSettings {
@@ -622,5 +631,16 @@ mod tests {
         assert_eq!((s.move_step_m, s.rotate_step_deg), (0.25, 30.0));
         let bad = PlannerSettings { n_waypoint: 0, ..s };
         assert!(bad.validate().unwrap_err().message.contains("n_waypoint"));
+    }
+
+    #[test]
+    fn the_goal_radius_follows_the_success_distance() {
+        // The paper's ε_dis gives the default radius.
+        assert_eq!(
+            goal_radius_for(1.5),
+            PlannerSettings::default().goal_radius_m
+        );
+        assert!((goal_radius_for(2.0) - 1.85).abs() < 1e-12);
+        assert_eq!(goal_radius_for(0.1), 0.05);
     }
 }

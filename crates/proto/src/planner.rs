@@ -77,6 +77,7 @@ pub fn settings_from_wire(
         agent_radius_m: s.agent_radius_m.unwrap_or(d.agent_radius_m),
         loop_radius_m: s.loop_radius_m.unwrap_or(d.loop_radius_m),
         loop_repeats: s.loop_repeats.unwrap_or(d.loop_repeats),
+        goal_radius_m: s.goal_radius_m.unwrap_or(d.goal_radius_m),
         ..d
     };
     out.validate().map_err(|e| invalid(field, e.message))?;
@@ -84,8 +85,7 @@ pub fn settings_from_wire(
 }
 
 /// Planner settings on the wire, every field set. The fields that are not on the wire
-/// (`goal_radius_m`, `affordance_weight`, `max_expansions`) are dropped: the service uses its
-/// defaults.
+/// (`affordance_weight`, `max_expansions`) are dropped: the service uses its defaults.
 pub fn settings_to_wire(s: &PlannerSettings) -> pb::PlannerSettings {
     pb::PlannerSettings {
         tau_obs_m: Some(s.tau_obs_m),
@@ -99,6 +99,7 @@ pub fn settings_to_wire(s: &PlannerSettings) -> pb::PlannerSettings {
         agent_radius_m: Some(s.agent_radius_m),
         loop_radius_m: Some(s.loop_radius_m),
         loop_repeats: Some(s.loop_repeats),
+        goal_radius_m: Some(s.goal_radius_m),
     }
 }
 

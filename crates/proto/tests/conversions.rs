@@ -612,3 +612,27 @@ fn a_nan_in_run_coded_depth_is_rejected_like_a_raw_one() {
     let msg = assert_invalid(Frame::try_from(wire), "frame:");
     assert!(msg.contains("(col 2, row 3)"), "{msg}");
 }
+
+#[test]
+fn planner_settings_round_trip_with_the_goal_radius() {
+    use tpmddn_core::planning::PlannerSettings;
+    use tpmddn_proto::planner::{settings_from_wire, settings_to_wire};
+    let s = PlannerSettings {
+        n_waypoint: 3,
+        goal_radius_m: 1.85,
+        block_correct: false,
+        ..PlannerSettings::default()
+    };
+    assert_eq!(
+        settings_from_wire(Some(settings_to_wire(&s)), "s").unwrap(),
+        s
+    );
+    assert_eq!(
+        settings_from_wire(None, "s").unwrap(),
+        PlannerSettings::default()
+    );
+    let mut wire = settings_to_wire(&s);
+    wire.goal_radius_m = Some(-1.0);
+    let e = settings_from_wire(Some(wire), "settings").unwrap_err();
+    assert!(e.message.contains("goal_radius_m"), "{}", e.message);
+}

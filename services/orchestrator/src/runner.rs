@@ -272,7 +272,12 @@ impl Executor {
 
     /// The agent settings of `spec`'s method.
     pub fn agent_settings(&self, spec: &RunSpec, repeat: u32) -> AgentSettings {
+        let success_distance_m = spec
+            .success_distance_m
+            .unwrap_or(DEFAULT_SUCCESS_DISTANCE_M);
         let mut planner = spec.planner;
+        // Plans end where a Done counts: within ε_dis, less the last move's rounding.
+        planner.goal_radius_m = tpmddn_core::planning::goal_radius_for(success_distance_m);
         let mut status_mllm = true;
         let mut segmenter = spec.segmenter.clone();
         let variant = match spec.method {
@@ -323,9 +328,7 @@ impl Executor {
             },
             n_tolerance: spec.n_tolerance,
             status_mllm,
-            fast_radius_m: spec
-                .success_distance_m
-                .unwrap_or(DEFAULT_SUCCESS_DISTANCE_M),
+            fast_radius_m: success_distance_m,
             episode_prefix: format!("{}{}/", self.run_prefix, spec.method.name()),
             seed: spec.seed ^ u64::from(repeat).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             ..AgentSettings::default()

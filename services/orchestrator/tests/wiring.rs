@@ -845,6 +845,10 @@ async fn awm_stops_at_every_arrival_whatever_status_mllm_says() {
     let mut awm = spec(Method::Awm);
     // A run's ε_dis reaches StatusMLLM (the evaluator and the fast tempo use it too).
     awm.success_distance_m = Some(1.75);
+    // ... and the planner, whose plans end within it less the last move's rounding.
+    let agent = executor.agent_settings(&awm, 0);
+    assert_eq!(agent.fast_radius_m, 1.75);
+    assert!((agent.planner.goal_radius_m - 1.6).abs() < 1e-12);
     let ids = executor.resolve(&awm).await.expect("resolves");
     let (mut judged, mut credited) = (0, 0);
     for id in &ids {

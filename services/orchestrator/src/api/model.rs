@@ -350,6 +350,8 @@ pub fn planner_to_wire(p: PlannerBody) -> pb::PlannerSettings {
         agent_radius_m: p.agent_radius_m,
         loop_radius_m: p.loop_radius_m,
         loop_repeats: p.loop_repeats,
+        // A run's goal radius follows its success distance (`Executor::agent_settings`).
+        goal_radius_m: None,
     }
 }
 
