@@ -184,6 +184,8 @@ async fn the_grpc_policy_answers_like_the_in_process_one_and_reports_health() {
             step: k as u32,
             policy: String::new(),
             seed: Some(7),
+            // A run's ε_dis crosses the wire: both sides answer alike with it.
+            success_distance_m: (k % 2 == 1).then_some(2.0),
         };
         let r = remote.act(request.clone()).await.unwrap();
         assert_eq!(r, local.act(request).await.unwrap());
@@ -198,6 +200,7 @@ async fn the_grpc_policy_answers_like_the_in_process_one_and_reports_health() {
         step: 0,
         policy: "ddn".into(),
         seed: None,
+        success_distance_m: None,
     };
     let e = remote.act(request).await.unwrap_err();
     assert_eq!(e.kind, ErrorKind::InvalidArgument);

@@ -552,6 +552,9 @@ pub struct ActRequest {
     pub policy: String,
     /// Seed for stochastic policies; `None`: the service's.
     pub seed: Option<u64>,
+    /// ε_dis of the run, metres: the policy answers Done near a candidate within it; `None`:
+    /// the policy's own (1.5, the paper's).
+    pub success_distance_m: Option<f64>,
 }
 
 /// The fast policy's answer.

@@ -572,6 +572,7 @@ pub fn act_request_from_wire(r: pb::ActRequest) -> Result<ActRequest, CoreError>
         step: r.step,
         policy: r.policy,
         seed: r.seed,
+        success_distance_m: r.success_distance_m,
     })
 }
 
@@ -589,6 +590,7 @@ pub fn act_request_to_wire(r: &ActRequest) -> pb::ActRequest {
         step: r.step,
         policy: r.policy.clone(),
         seed: r.seed,
+        success_distance_m: r.success_distance_m,
     }
 }
 

@@ -636,3 +636,28 @@ fn planner_settings_round_trip_with_the_goal_radius() {
     let e = settings_from_wire(Some(wire), "settings").unwrap_err();
     assert!(e.message.contains("goal_radius_m"), "{}", e.message);
 }
+
+#[test]
+fn act_requests_carry_the_run_s_success_distance() {
+    use tpmddn_core::planning::ActRequest;
+    use tpmddn_proto::planner::{act_request_from_wire, act_request_to_wire};
+    let request = ActRequest {
+        episode_id: "e".into(),
+        frame: frame(4, 4),
+        subtask_text: "sit".into(),
+        candidate_types: vec!["Sofa".into()],
+        step: 2,
+        policy: String::new(),
+        seed: Some(3),
+        success_distance_m: Some(2.0),
+    };
+    let back = act_request_from_wire(act_request_to_wire(&request)).unwrap();
+    assert_eq!(back.success_distance_m, Some(2.0));
+    assert_eq!(back.candidate_types, request.candidate_types);
+    let unset = ActRequest {
+        success_distance_m: None,
+        ..request
+    };
+    let back = act_request_from_wire(act_request_to_wire(&unset)).unwrap();
+    assert_eq!(back.success_distance_m, None);
+}

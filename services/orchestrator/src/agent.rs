@@ -944,6 +944,7 @@ impl TempoAgent {
                 step,
                 policy: self.settings.policy.clone(),
                 seed: Some(self.settings.seed),
+                success_distance_m: Some(self.settings.fast_radius_m),
             })
             .await
             .map_err(err)?;
@@ -1248,6 +1249,7 @@ impl TempoAgent {
                 step: sensors.steps,
                 policy: self.settings.policy.clone(),
                 seed: Some(self.settings.seed),
+                success_distance_m: Some(self.settings.fast_radius_m),
             })
             .await
             .map_err(err)?;

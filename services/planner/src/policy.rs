@@ -17,6 +17,9 @@ use tpmddn_core::planning::{ActRequest, ActResponse, Policy};
 use tpmddn_core::{Action, CoreError, Frame};
 use tpmddn_simulator::nav::{AGENT_BODY_HEIGHT_M, MIN_BLOCKING_HEIGHT_M};
 
+/// The largest ε_dis an act request may name, metres.
+pub const MAX_SUCCESS_DISTANCE_M: f64 = 20.0;
+
 /// The name of [`DetectionPolicy`] on the wire (`ActRequest.policy`).
 pub const POLICY_NAME: &str = "gt-detection";
 
@@ -352,7 +355,22 @@ impl Policy for DetectionPolicy {
                 request.policy
             )));
         }
-        let d = self.decide(
+        // The run's ε_dis, when it names one, in place of the configured one.
+        let policy = match request.success_distance_m {
+            None => *self,
+            Some(d) if d.is_finite() && d > 0.0 && d <= MAX_SUCCESS_DISTANCE_M => {
+                DetectionPolicy::new(PolicySettings {
+                    epsilon_dis_m: d,
+                    ..self.settings
+                })
+            }
+            Some(d) => {
+                return Err(CoreError::invalid_argument(format!(
+                    "success_distance_m must be in (0, {MAX_SUCCESS_DISTANCE_M}] metres, got {d}"
+                )));
+            }
+        };
+        let d = policy.decide(
             &request.frame,
             &request.candidate_types,
             request.step,
@@ -416,6 +434,34 @@ mod tests {
             approach_horizon_deg: 0.0,
             ..PolicySettings::default()
         })
+    }
+
+    #[tokio::test]
+    async fn a_run_s_success_distance_moves_where_the_policy_answers_done() {
+        let policy = level_policy();
+        let request = |success_distance_m| ActRequest {
+            episode_id: "e".into(),
+            // A chair 1.6 m ahead (about 1.7 m by its centroid), the way to it free.
+            frame: frame(&[(11..15, 13..17, 1.6, 7)]),
+            subtask_text: String::new(),
+            candidate_types: vec!["Chair".into()],
+            step: 3,
+            policy: String::new(),
+            seed: Some(1),
+            success_distance_m,
+        };
+        // The paper's 1.5 m: walk on.
+        let paper = policy.act(request(None)).await.unwrap();
+        assert_eq!(paper.action, Action::MoveAhead);
+        assert_eq!(policy.act(request(Some(1.5))).await.unwrap(), paper);
+        // Within a run's 2 m less the margin: Done.
+        let wider = policy.act(request(Some(2.0))).await.unwrap();
+        assert_eq!(wider.action, Action::Done);
+        for bad in [0.0, -1.0, f64::INFINITY, 21.0] {
+            let e = policy.act(request(Some(bad))).await.unwrap_err();
+            assert_eq!(e.kind, tpmddn_core::ErrorKind::InvalidArgument, "{bad}");
+            assert!(e.message.contains("success_distance_m"), "{}", e.message);
+        }
     }
 
     #[test]

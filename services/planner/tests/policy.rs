@@ -170,6 +170,7 @@ fn the_policy_explores_without_candidates_and_rejects_bad_requests() {
         step: 0,
         policy: "ddn".into(),
         seed: None,
+        success_distance_m: None,
     };
     let e = block(policy.act(request.clone())).unwrap_err();
     assert_eq!(e.kind, ErrorKind::InvalidArgument);
