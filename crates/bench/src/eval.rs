@@ -42,12 +42,8 @@ impl Default for EvalSettings {
 impl EvalSettings {
     /// Checks the settings; the message names the bad one.
     pub fn validate(&self) -> Result<(), BenchError> {
-        if !(self.success_distance_m.is_finite() && self.success_distance_m > 0.0) {
-            return Err(BenchError::Settings(format!(
-                "success distance must be a positive number of metres, got {}",
-                self.success_distance_m
-            )));
-        }
+        tpmddn_core::planning::check_success_distance(self.success_distance_m, "success distance")
+            .map_err(|e| BenchError::Settings(e.message))?;
         if self.max_steps == Some(0) {
             return Err(BenchError::Settings("max steps must be at least 1".into()));
         }

@@ -115,7 +115,7 @@ fn bench_refuses_bad_input_before_anything_runs() {
         (&["--n-tolerance", "0"], "n_tolerance must be at least 1"),
         (
             &["--success-distance=-1"],
-            "success_distance_m must be a positive number",
+            "success_distance_m must be in (0, 20] metres",
         ),
         (&["--repeats", "0"], "repeats must be at least 1"),
         (&["--episodes", "0"], "--episodes must be at least 1"),

@@ -299,6 +299,24 @@ pub struct PlannerSettings {
     pub max_expansions: u32,
 }
 
+/// The largest ε_dis a run or a request may name, metres (a house is rarely wider).
+pub const MAX_SUCCESS_DISTANCE_M: f64 = 20.0;
+
+/// Checks a success distance ε_dis, metres: finite, positive and at most
+/// [`MAX_SUCCESS_DISTANCE_M`]; the `InvalidArgument` message names `field`.
+pub fn check_success_distance(success_distance_m: f64, field: &str) -> Result<(), CoreError> {
+    if success_distance_m.is_finite()
+        && success_distance_m > 0.0
+        && success_distance_m <= MAX_SUCCESS_DISTANCE_M
+    {
+        Ok(())
+    } else {
+        Err(CoreError::invalid_argument(format!(
+            "{field} must be in (0, {MAX_SUCCESS_DISTANCE_M}] metres, got {success_distance_m}"
+        )))
+    }
+}
+
 /// The margin between ε_dis and the planner's goal radius, metres: the last move's rounding.
 pub const GOAL_RADIUS_MARGIN_M: f64 = 0.15;
 
@@ -645,5 +663,19 @@ mod tests {
         );
         assert!((goal_radius_for(2.0) - 1.85).abs() < 1e-12);
         assert_eq!(goal_radius_for(0.1), 0.05);
+    }
+
+    #[test]
+    fn success_distances_are_checked_naming_the_field() {
+        assert!(check_success_distance(1.5, "d").is_ok());
+        assert!(check_success_distance(MAX_SUCCESS_DISTANCE_M, "d").is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 20.5] {
+            let e = check_success_distance(bad, "success_distance_m").unwrap_err();
+            assert_eq!(e.kind, crate::ErrorKind::InvalidArgument, "{bad}");
+            assert!(
+                e.message
+                    .starts_with("success_distance_m must be in (0, 20]")
+            );
+        }
     }
 }

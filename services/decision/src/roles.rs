@@ -58,9 +58,6 @@ pub fn prepare_locate(
     Ok((context, exclusions, extra))
 }
 
-/// The largest ε_dis a StatusMLLM request may name, metres (a house is rarely wider).
-pub const MAX_SUCCESS_DISTANCE_M: f64 = 20.0;
-
 /// StatusMLLM's context (validated, with subtasks), after checking the frame and the
 /// request's ε_dis.
 pub fn prepare_status(request: &StatusRequest) -> Result<EpisodeContext, CoreError> {
@@ -68,12 +65,8 @@ pub fn prepare_status(request: &StatusRequest) -> Result<EpisodeContext, CoreErr
         .frame
         .validate()
         .map_err(|e| CoreError::invalid_argument(format!("frame: {}", e.message)))?;
-    if let Some(d) = request.success_distance_m
-        && !(d.is_finite() && d > 0.0 && d <= MAX_SUCCESS_DISTANCE_M)
-    {
-        return Err(CoreError::invalid_argument(format!(
-            "success_distance_m must be in (0, {MAX_SUCCESS_DISTANCE_M}] metres, got {d}"
-        )));
+    if let Some(d) = request.success_distance_m {
+        tpmddn_core::planning::check_success_distance(d, "success_distance_m")?;
     }
     context_of(request.context.as_ref(), "status")
 }

@@ -562,19 +562,21 @@ fn settings_markdown(s: &mut String, settings: &BenchSettings) {
         if settings.repeats == 1 { "" } else { "s" },
         settings.seed
     );
-    let changed: Vec<&str> = listed
+    // The changed settings, each with the paper's value (same order in both lists).
+    let (changed, paper): (Vec<&str>, Vec<String>) = listed
         .iter()
-        .filter(|(_, paper)| !paper)
-        .map(|(text, _)| text.as_str())
-        .collect();
+        .zip(BenchSettings::paper().listed())
+        .filter(|((_, is_paper), _)| !is_paper)
+        .map(|((text, _), (paper_text, _))| (text.as_str(), paper_text))
+        .unzip();
     if changed.is_empty() {
         let _ = writeln!(s, " These are the paper's values.");
     } else {
         let _ = writeln!(
             s,
-            " **Not the paper's settings: {}.** The paper's Table 1 is read at ε_dis 1.5 m, \
-             Len_max 50, n_tolerance 2, τ_obs 0.25 m.",
-            changed.join(", ")
+            " **Not the paper's settings: {}.** The paper's: {}.",
+            changed.join(", "),
+            paper.join(", ")
         );
     }
 }
@@ -889,6 +891,12 @@ mod tests {
         assert!(md.contains("3 runs of each episode"), "{md}");
         assert!(
             md.contains("**Not the paper's settings: Len_max 100, n_waypoint 2.**"),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "The paper's: Len_max each episode's own (50; 150 for `test-long`), n_waypoint 4."
+            ),
             "{md}"
         );
         assert!(!md.contains("These are the paper's values"), "{md}");

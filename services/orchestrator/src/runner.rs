@@ -537,12 +537,10 @@ pub fn check_settings(spec: &RunSpec) -> Result<(), CoreError> {
             "n_tolerance must be at least 1 (failures on a target before it is avoided)",
         ));
     }
-    if let Some(d) = spec.success_distance_m
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(CoreError::invalid_argument(
-            "success_distance_m must be a positive number of metres",
-        ));
+    if let Some(d) = spec.success_distance_m {
+        // The same range the fast policy and StatusMLLM accept, so a run that starts never
+        // has its requests refused for it.
+        tpmddn_core::planning::check_success_distance(d, "success_distance_m")?;
     }
     spec.planner.validate()?;
     Ok(())

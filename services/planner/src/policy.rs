@@ -13,12 +13,9 @@ use std::collections::BTreeMap;
 
 use async_trait::async_trait;
 use nalgebra::Point3;
-use tpmddn_core::planning::{ActRequest, ActResponse, Policy};
+use tpmddn_core::planning::{ActRequest, ActResponse, Policy, check_success_distance};
 use tpmddn_core::{Action, CoreError, Frame};
 use tpmddn_simulator::nav::{AGENT_BODY_HEIGHT_M, MIN_BLOCKING_HEIGHT_M};
-
-/// The largest ε_dis an act request may name, metres.
-pub const MAX_SUCCESS_DISTANCE_M: f64 = 20.0;
 
 /// The name of [`DetectionPolicy`] on the wire (`ActRequest.policy`).
 pub const POLICY_NAME: &str = "gt-detection";
@@ -358,16 +355,12 @@ impl Policy for DetectionPolicy {
         // The run's ε_dis, when it names one, in place of the configured one.
         let policy = match request.success_distance_m {
             None => *self,
-            Some(d) if d.is_finite() && d > 0.0 && d <= MAX_SUCCESS_DISTANCE_M => {
+            Some(d) => {
+                check_success_distance(d, "success_distance_m")?;
                 DetectionPolicy::new(PolicySettings {
                     epsilon_dis_m: d,
                     ..self.settings
                 })
-            }
-            Some(d) => {
-                return Err(CoreError::invalid_argument(format!(
-                    "success_distance_m must be in (0, {MAX_SUCCESS_DISTANCE_M}] metres, got {d}"
-                )));
             }
         };
         let d = policy.decide(
