@@ -49,8 +49,8 @@ pub struct BenchArgs {
     #[arg(long)]
     max_steps: Option<u32>,
     /// ε_dis, metres: a subtask is found within this planar distance of a satisfying object
-    /// (the evaluator), AWMSystem's fast tempo takes over within it, and StatusMLLM confirms
-    /// only objects within it (the paper's 1.5).
+    /// (the evaluator); the fast tempo takes over, the fast policy answers Done and StatusMLLM
+    /// confirms within it, and plans end within it less 0.15 m (the paper's 1.5; at most 20).
     #[arg(long, default_value_t = tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M)]
     success_distance: f64,
     /// n_tolerance: consecutive failures on a target before LocateLLM is told to avoid it
