@@ -13,6 +13,7 @@ pub mod decision;
 pub mod error;
 pub mod frame;
 pub mod leaderboard;
+pub mod limits;
 pub mod memory;
 pub mod panorama;
 pub mod perception;
