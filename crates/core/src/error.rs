@@ -16,6 +16,11 @@ pub enum ErrorKind {
     FailedPrecondition,
     /// A quota or size limit was hit.
     ResourceExhausted,
+    /// The caller is known but may not do this (a session of another caller, ground truth on
+    /// an agent-facing listener).
+    PermissionDenied,
+    /// The caller did not say who it is, or its credential is not valid.
+    Unauthenticated,
     /// A dependency (a service, a model, a database) cannot be reached; retrying may help.
     Unavailable,
     /// A deadline passed before the answer came.
@@ -45,10 +50,12 @@ impl ErrorKind {
             ErrorKind::DeadlineExceeded => (4, 504),
             ErrorKind::NotFound => (5, 404),
             ErrorKind::AlreadyExists => (6, 409),
+            ErrorKind::PermissionDenied => (7, 403),
             ErrorKind::ResourceExhausted => (8, 429),
             ErrorKind::FailedPrecondition => (9, 412),
             ErrorKind::Internal => (13, 500),
             ErrorKind::Unavailable => (14, 503),
+            ErrorKind::Unauthenticated => (16, 401),
         };
         ErrorMapping {
             grpc_code,
@@ -64,20 +71,24 @@ impl ErrorKind {
             4 => ErrorKind::DeadlineExceeded,
             5 => ErrorKind::NotFound,
             6 => ErrorKind::AlreadyExists,
+            7 => ErrorKind::PermissionDenied,
             8 => ErrorKind::ResourceExhausted,
             9 | 10 => ErrorKind::FailedPrecondition,
             14 => ErrorKind::Unavailable,
+            16 => ErrorKind::Unauthenticated,
             _ => ErrorKind::Internal,
         }
     }
 
     /// Every kind, in the order of the enum.
-    pub const ALL: [ErrorKind; 9] = [
+    pub const ALL: [ErrorKind; 11] = [
         ErrorKind::InvalidArgument,
         ErrorKind::NotFound,
         ErrorKind::AlreadyExists,
         ErrorKind::FailedPrecondition,
         ErrorKind::ResourceExhausted,
+        ErrorKind::PermissionDenied,
+        ErrorKind::Unauthenticated,
         ErrorKind::Unavailable,
         ErrorKind::DeadlineExceeded,
         ErrorKind::Cancelled,
@@ -97,6 +108,8 @@ impl ErrorKind {
                 | ErrorKind::NotFound
                 | ErrorKind::AlreadyExists
                 | ErrorKind::FailedPrecondition
+                | ErrorKind::PermissionDenied
+                | ErrorKind::Unauthenticated
                 | ErrorKind::Cancelled
         )
     }
@@ -131,6 +144,14 @@ impl CoreError {
     /// An unreachable dependency.
     pub fn unavailable(message: impl Into<String>) -> Self {
         Self::new(ErrorKind::Unavailable, message)
+    }
+    /// A caller that may not do what it asked.
+    pub fn permission_denied(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::PermissionDenied, message)
+    }
+    /// A quota or size limit hit.
+    pub fn resource_exhausted(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::ResourceExhausted, message)
     }
     /// A server-side failure.
     pub fn internal(message: impl Into<String>) -> Self {
@@ -172,6 +193,10 @@ mod tests {
         assert_eq!(ErrorKind::NotFound.mapping().grpc_code, 5);
         assert_eq!(ErrorKind::NotFound.mapping().http_status, 404);
         assert_eq!(ErrorKind::Unavailable.mapping().http_status, 503);
+        assert_eq!(ErrorKind::PermissionDenied.mapping().grpc_code, 7);
+        assert_eq!(ErrorKind::PermissionDenied.mapping().http_status, 403);
+        assert_eq!(ErrorKind::Unauthenticated.mapping().grpc_code, 16);
+        assert_eq!(ErrorKind::Unauthenticated.mapping().http_status, 401);
         assert!(!ErrorKind::Internal.is_client_error());
         assert!(ErrorKind::NotFound.is_client_error());
     }
