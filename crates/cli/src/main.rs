@@ -13,6 +13,7 @@ mod plan_cmd;
 mod reason_cmd;
 mod scene_cmd;
 mod serve_cmd;
+mod serve_guards;
 
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
@@ -37,8 +38,7 @@ enum Command {
     #[command(subcommand)]
     Data(data_cmd::DataCommand),
     /// Run a service as a gRPC server.
-    #[command(subcommand)]
-    Serve(serve_cmd::ServeCommand),
+    Serve(serve_cmd::ServeCli),
     /// Ask a server's gRPC health service whether it is serving (exit 0 when it is).
     Health(health_cmd::HealthArgs),
     /// The TP-MDDN dataset: generate the splits, print their statistics.

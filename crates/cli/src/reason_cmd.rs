@@ -124,7 +124,12 @@ pub enum ReasonCommand {
         reasoner: ReasonerArgs,
     },
     /// Serve BreakLlm, LocateLlm and StatusMllm over gRPC: an alias of `tpmddn serve decision`.
-    Serve(crate::serve_cmd::DecisionArgs),
+    Serve {
+        #[command(flatten)]
+        decision: crate::serve_cmd::DecisionArgs,
+        #[command(flatten)]
+        guards: crate::serve_guards::GuardArgs,
+    },
 }
 
 /// Model commands.
@@ -410,8 +415,11 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        ReasonCommand::Serve(args) => {
-            crate::serve_cmd::run(crate::serve_cmd::ServeCommand::Decision(args))
+        ReasonCommand::Serve { decision, guards } => {
+            crate::serve_cmd::run(crate::serve_cmd::ServeCli {
+                guards,
+                command: crate::serve_cmd::ServeCommand::Decision(decision),
+            })
         }
     }
 }

@@ -2,7 +2,9 @@
 //!
 //! Every server binds `--listen` first and prints `<service> listening on ADDR` on stdout (port
 //! 0 picks a free port: tests and scripts read the address from that line), serves gRPC health
-//! and reflection beside its services, and drains open calls on Ctrl-C or SIGTERM.
+//! and reflection beside its services, sits behind the guards of `--request-timeout` and the
+//! other flags of [`GuardArgs`], and on Ctrl-C or SIGTERM stops every server and worker of the
+//! process together, drains open calls within `--shutdown-grace`, and exits 0.
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -14,8 +16,21 @@ use tonic::service::Routes;
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_simulator::SimulatorEngine;
 
+use tpmddn_proto::serving::{ServeSettings, Shutdown};
+
 use crate::map_cmd::{DetectorChoice, mapping_engine, open_bank};
 use crate::reason_cmd::{ReasonerArgs, build_service};
+use crate::serve_guards::{GuardArgs, Serving};
+
+/// `tpmddn serve`: the guards of every server (flags that may come before or after the
+/// service's name), and the service.
+#[derive(Debug, Args)]
+pub struct ServeCli {
+    #[command(flatten)]
+    pub guards: GuardArgs,
+    #[command(subcommand)]
+    pub command: ServeCommand,
+}
 
 /// The memory bank when none is given: a SQLite file in the working directory, created if
 /// missing.
@@ -153,7 +168,7 @@ pub struct LeaderboardArgs {
     metrics: MetricsArgs,
 }
 
-async fn serve_leaderboard(args: LeaderboardArgs) -> anyhow::Result<()> {
+async fn serve_leaderboard(args: LeaderboardArgs, ctx: &Serving) -> anyhow::Result<()> {
     use tpmddn_leaderboard::grpc::{LEADERBOARD_SERVICE_NAME, leaderboard_service};
     use tpmddn_leaderboard::{LeaderboardService, Replayer, rest};
     let dataset = Arc::new(load_dataset(&args.data)?);
@@ -167,7 +182,7 @@ async fn serve_leaderboard(args: LeaderboardArgs) -> anyhow::Result<()> {
     let service = LeaderboardService::start(store, Arc::new(replayer)).await?;
     let http = bind("leaderboard http", &args.http_listen).await?;
     let app = rest::rest_router(service.clone());
-    spawn_rest(app, http);
+    spawn_rest(app, http, &ctx.api_settings, &ctx.shutdown);
     let routes = Routes::new(leaderboard_service(service.clone()));
     let result = serve(
         "leaderboard",
@@ -175,6 +190,8 @@ async fn serve_leaderboard(args: LeaderboardArgs) -> anyhow::Result<()> {
         &args.metrics,
         routes,
         &[LEADERBOARD_SERVICE_NAME],
+        &ctx.api_settings,
+        &ctx.shutdown,
     )
     .await;
     service.shutdown().await;
@@ -237,7 +254,7 @@ fn load_dataset(dir: &std::path::Path) -> anyhow::Result<tpmddn_bench::episode::
     Ok(tpmddn_bench::episode::Dataset::new(splits))
 }
 
-async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
+async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Result<()> {
     use tpmddn_orchestrator::agent::Services;
     use tpmddn_orchestrator::api::grpc::{EPISODES_SERVICE_NAME, episodes_service};
     use tpmddn_orchestrator::api::{RunManager, rest};
@@ -296,7 +313,7 @@ async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
     let manager = RunManager::start(sql, executor).await?;
     let http = bind("orchestrator http", &args.http_listen).await?;
     let app = rest::rest_router(manager.clone());
-    spawn_rest(app, http);
+    spawn_rest(app, http, &ctx.api_settings, &ctx.shutdown);
     let routes = Routes::new(episodes_service(manager.clone()));
     let result = serve(
         "orchestrator",
@@ -304,6 +321,8 @@ async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
         &args.metrics,
         routes,
         &[EPISODES_SERVICE_NAME],
+        &ctx.api_settings,
+        &ctx.shutdown,
     )
     .await;
     manager.shutdown().await;
@@ -322,13 +341,16 @@ async fn bind(name: &str, listen: &str) -> anyhow::Result<tokio::net::TcpListene
 }
 
 /// Serves `routes` (the application services) with gRPC health (SERVING for `serving`) and
-/// reflection on `listen` until Ctrl-C or SIGTERM, plus `/metrics` when asked.
+/// reflection on `listen` behind the guards of `settings` until `shutdown`, plus `/metrics`
+/// when asked.
 async fn serve(
     name: &str,
     listen: &str,
     metrics: &MetricsArgs,
     routes: Routes,
     serving: &[&str],
+    settings: &ServeSettings,
+    shutdown: &Shutdown,
 ) -> anyhow::Result<()> {
     let listener = bind(name, listen).await?;
     let routes = match &metrics.metrics_listen {
@@ -338,14 +360,7 @@ async fn serve(
             let app = axum::Router::new()
                 .route("/metrics", axum::routing::get(metrics_page))
                 .with_state(Arc::clone(&metrics));
-            tokio::spawn(async move {
-                if let Err(e) = axum::serve(http, app)
-                    .with_graceful_shutdown(shutdown_signal())
-                    .await
-                {
-                    tracing::error!(error = %e, "metrics server failed");
-                }
-            });
+            spawn_rest(app, http, settings, shutdown);
             Routes::from(
                 routes
                     .into_axum_router()
@@ -354,18 +369,35 @@ async fn serve(
         }
         None => routes,
     };
-    let (router, _health) = tpmddn_proto::server::grpc_router(routes, serving).await?;
-    tpmddn_proto::server::serve_router(router, listener, shutdown_signal()).await?;
+    let (router, health) =
+        tpmddn_proto::server::grpc_router_with(routes, serving, settings).await?;
+    let reporter = health.clone();
+    let names: Vec<String> = serving.iter().map(|s| s.to_string()).collect();
+    let stopping = shutdown.wait();
+    tokio::spawn(async move {
+        stopping.await;
+        // Callers that look see the server going before its listener closes.
+        for name in names {
+            reporter
+                .set_service_status(&name, tonic_health::ServingStatus::NotServing)
+                .await;
+        }
+    });
+    tpmddn_proto::server::serve_router_with(router, listener, settings, shutdown).await?;
+    drop(health);
     Ok(())
 }
 
 /// Runs a `serve` command until Ctrl-C or SIGTERM.
-pub fn run(command: ServeCommand) -> anyhow::Result<()> {
+pub fn run(cli: ServeCli) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
         .context("starting the async runtime")?;
+    let ServeCli { guards, command } = cli;
     runtime.block_on(async move {
+        let ctx = Serving::new(&guards)?;
+        let (settings, shutdown) = (&ctx.settings, &ctx.shutdown);
         match command {
             ServeCommand::Simulator {
                 listen,
@@ -378,7 +410,16 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                 ));
                 let routes = Routes::new(tpmddn_proto::simulator_service(engine));
                 let names = [tpmddn_proto::SIMULATOR_SERVICE_NAME];
-                serve("simulator", &listen, &metrics, routes, &names).await
+                serve(
+                    "simulator",
+                    &listen,
+                    &metrics,
+                    routes,
+                    &names,
+                    settings,
+                    shutdown,
+                )
+                .await
             }
             ServeCommand::Planner {
                 listen,
@@ -398,7 +439,10 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                     Arc::new(tpmddn_planner::DetectionPolicy::default()),
                 ));
                 let names = [PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME];
-                serve("planner", &listen, &metrics, routes, &names).await
+                serve(
+                    "planner", &listen, &metrics, routes, &names, settings, shutdown,
+                )
+                .await
             }
             ServeCommand::Mapping(args) => {
                 use tpmddn_proto::mapping::{MAPPING_SERVICE_NAME, mapping_service};
@@ -406,10 +450,19 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                 let (engine, _noise) = mapping_engine(bank, args.detector, args.noise_seed)?;
                 let routes = Routes::new(mapping_service(Arc::new(engine)));
                 let names = [MAPPING_SERVICE_NAME];
-                serve("mapping", &args.listen, &args.metrics, routes, &names).await
+                serve(
+                    "mapping",
+                    &args.listen,
+                    &args.metrics,
+                    routes,
+                    &names,
+                    settings,
+                    shutdown,
+                )
+                .await
             }
-            ServeCommand::Orchestrator(args) => serve_orchestrator(args).await,
-            ServeCommand::Leaderboard(args) => serve_leaderboard(args).await,
+            ServeCommand::Orchestrator(args) => serve_orchestrator(args, &ctx).await,
+            ServeCommand::Leaderboard(args) => serve_leaderboard(args, &ctx).await,
             ServeCommand::Decision(args) => {
                 use tpmddn_proto::decision::{
                     BREAK_LLM_SERVICE_NAME, LOCATE_LLM_SERVICE_NAME, STATUS_MLLM_SERVICE_NAME,
@@ -432,7 +485,16 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
                     LOCATE_LLM_SERVICE_NAME,
                     STATUS_MLLM_SERVICE_NAME,
                 ];
-                serve("decision", &args.listen, &args.metrics, routes, &names).await
+                serve(
+                    "decision",
+                    &args.listen,
+                    &args.metrics,
+                    routes,
+                    &names,
+                    settings,
+                    shutdown,
+                )
+                .await
             }
         }
     })
@@ -526,34 +588,18 @@ async fn track(
     response
 }
 
-/// Serves `app` on `http` in the background until the process is told to stop (a failure is
-/// logged).
-fn spawn_rest(app: axum::Router, http: tokio::net::TcpListener) {
+/// Serves `app` on `http` behind the guards of `settings` in the background until `shutdown`
+/// (a failure is logged).
+fn spawn_rest(
+    app: axum::Router,
+    http: tokio::net::TcpListener,
+    settings: &ServeSettings,
+    shutdown: &Shutdown,
+) {
+    let (settings, shutdown) = (settings.clone(), shutdown.clone());
     tokio::spawn(async move {
-        if let Err(e) = tpmddn_api::serve_rest(app, http, shutdown_signal()).await {
+        if let Err(e) = tpmddn_api::serve_rest_with(app, http, &settings, &shutdown).await {
             tracing::error!(error = %e, "the REST server failed");
         }
     });
-}
-
-/// Resolves on Ctrl-C or SIGTERM.
-pub(crate) async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {},
-        _ = term => {},
-    }
 }

@@ -12,6 +12,9 @@
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
 //! * [`malloc`]: [`malloc::keep_freed_memory`], the malloc setting of a process moving frames.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
+//! * [`serving`]: the guards every server sits behind (timeouts, caps on connections and
+//!   requests in flight with load shedding, message limits, per-token rate limits) and the
+//!   one [`serving::Shutdown`] signal of a process.
 //!
 //! Every server and client built here accepts messages up to [`MAX_MESSAGE_BYTES`] (a 12-view
 //! 300×300 panorama sent raw is about 12 MB, three times tonic's default limit; with RGB,
@@ -29,6 +32,7 @@ pub mod mapping;
 pub mod planner;
 pub mod runs;
 pub mod server;
+pub mod serving;
 pub mod simulator;
 pub mod status;
 
@@ -63,7 +67,9 @@ pub const SIMULATOR_SERVICE_NAME: &str = v1::simulator_server::SERVICE_NAME;
 
 pub use client::grpc_endpoint;
 pub use server::{
-    ServeError, grpc_router, grpc_server, serve_router, serve_simulator, simulator_router,
+    ServeError, grpc_router, grpc_router_with, grpc_server, grpc_server_with, serve_router,
+    serve_router_with, serve_simulator, simulator_router,
 };
+pub use serving::{ServeSettings, Shutdown};
 pub use simulator::{SimulatorClient, SimulatorGrpc, simulator_service};
 pub use status::{error_from_status, server_status, status_from_error};

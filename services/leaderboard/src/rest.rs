@@ -13,14 +13,14 @@
 
 use std::fmt::Write as _;
 
-use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
+use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{Html, IntoResponse};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::Deserialize;
-use tpmddn_api::{ApiError, no_such_route};
+use tpmddn_api::{ApiError, JsonBody, no_such_route};
 use tpmddn_core::leaderboard::{MAX_LEADERBOARD_PAGE_SIZE, RankBy};
 
 use crate::model::{LeaderboardView, SubmissionView, SubmitSubmission};
@@ -47,9 +47,8 @@ async fn openapi() -> impl IntoResponse {
 
 async fn submit(
     State(service): State<LeaderboardService>,
-    body: Result<Json<SubmitSubmission>, JsonRejection>,
+    JsonBody(body): JsonBody<SubmitSubmission>,
 ) -> Result<Json<SubmissionView>, ApiError> {
-    let Json(body) = body.map_err(|e| ApiError::bad_request("request body", e.body_text()))?;
     Ok(Json(service.submit(body.to_request()?).await?))
 }
 
