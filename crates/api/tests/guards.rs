@@ -5,6 +5,7 @@
 
 use std::net::SocketAddr;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
 use axum::Router;
@@ -14,13 +15,17 @@ use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::Semaphore;
 use tonic::{Code, Request, Response, Status};
 use tpmddn_api::JsonBody;
+use tpmddn_proto::client::{CallPolicy, Safety};
 use tpmddn_proto::serving::{ServeSettings, Shutdown, TokenRate};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::policy_server::{Policy, PolicyServer};
 
-/// A policy whose `act` waits for a permit of `gate` when its `policy` field is `wait`.
+/// A policy whose `act` waits for a permit of `gate` when its `policy` field is `wait`, and
+/// fails with UNAVAILABLE (a dependency of its own down) when it is `unavailable`; it counts
+/// its calls.
 struct GatedPolicy {
     gate: Arc<Semaphore>,
+    calls: Arc<AtomicU32>,
 }
 
 #[tonic::async_trait]
@@ -29,6 +34,10 @@ impl Policy for GatedPolicy {
         &self,
         request: Request<pb::ActRequest>,
     ) -> Result<Response<pb::ActResponse>, Status> {
+        self.calls.fetch_add(1, Ordering::SeqCst);
+        if request.get_ref().policy == "unavailable" {
+            return Err(Status::unavailable("my own dependency is down"));
+        }
         if request.get_ref().policy == "wait" {
             let permit = self
                 .gate
@@ -53,9 +62,22 @@ fn settings() -> ServeSettings {
 
 /// Serves the gated policy behind `settings`; returns its address and the gate.
 async fn grpc_server(settings: ServeSettings) -> (SocketAddr, Arc<Semaphore>) {
+    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let (gate, _calls) = serve_policy(listener, settings).await;
+    (addr, gate)
+}
+
+/// Serves the gated policy on `listener`; returns its gate and its call count.
+async fn serve_policy(
+    listener: TcpListener,
+    settings: ServeSettings,
+) -> (Arc<Semaphore>, Arc<AtomicU32>) {
     let gate = Arc::new(Semaphore::new(0));
+    let calls = Arc::new(AtomicU32::new(0));
     let service = PolicyServer::new(GatedPolicy {
         gate: Arc::clone(&gate),
+        calls: Arc::clone(&calls),
     })
     .max_decoding_message_size(tpmddn_proto::MAX_MESSAGE_BYTES);
     let (router, _health) = tpmddn_proto::grpc_router_with(
@@ -65,15 +87,13 @@ async fn grpc_server(settings: ServeSettings) -> (SocketAddr, Arc<Semaphore>) {
     )
     .await
     .unwrap();
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap();
     tokio::spawn(async move {
         let never = Shutdown::new();
         tpmddn_proto::serve_router_with(router, listener, &settings, &never)
             .await
             .unwrap();
     });
-    (addr, gate)
+    (gate, calls)
 }
 
 async fn client(addr: SocketAddr) -> pb::policy_client::PolicyClient<tonic::transport::Channel> {
@@ -227,6 +247,109 @@ async fn grpc_connections_over_the_cap_are_closed_and_taken_again_once_one_close
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     assert!(served, "no connection was served after the first closed");
+}
+
+// Client deadlines and retries
+
+/// A call policy with short waits, for tests.
+fn quick_retries(max_retries: u32) -> CallPolicy {
+    CallPolicy::default().with_retries(
+        max_retries,
+        Duration::from_millis(20),
+        Duration::from_millis(200),
+    )
+}
+
+#[tokio::test]
+async fn a_call_waits_out_a_server_that_comes_up_late() {
+    // A free port, with nothing listening on it yet.
+    let addr = TcpListener::bind("127.0.0.1:0")
+        .await
+        .unwrap()
+        .local_addr()
+        .unwrap();
+    let channel = tpmddn_proto::grpc_endpoint(&addr.to_string())
+        .unwrap()
+        .connect_lazy();
+    let raw = pb::policy_client::PolicyClient::new(channel);
+    let starting = tokio::spawn(async move {
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let listener = TcpListener::bind(addr).await.unwrap();
+        serve_policy(listener, settings()).await
+    });
+    // Not idempotent, yet retried: the connection could not be made, so nothing was sent.
+    let answer = quick_retries(20)
+        .unary(
+            "Policy/Act",
+            Safety::UnsentOnly,
+            &raw,
+            act(""),
+            |mut c, r| async move { c.act(r).await },
+        )
+        .await
+        .unwrap();
+    assert_eq!(answer.into_inner().action, i32::from(pb::Action::Done));
+    let (_gate, calls) = starting.await.unwrap();
+    assert_eq!(calls.load(Ordering::SeqCst), 1);
+}
+
+#[tokio::test]
+async fn a_handler_failure_is_retried_only_when_the_call_is_idempotent() {
+    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let (_gate, calls) = serve_policy(listener, settings()).await;
+    let raw = client(addr).await;
+    let call = |safety| {
+        let raw = raw.clone();
+        async move {
+            quick_retries(3)
+                .unary(
+                    "Policy/Act",
+                    safety,
+                    &raw,
+                    act("unavailable"),
+                    |mut c, r| async move { c.act(r).await },
+                )
+                .await
+        }
+    };
+    let failed = call(Safety::UnsentOnly).await.unwrap_err();
+    assert_eq!(failed.code(), Code::Unavailable);
+    assert_eq!(
+        calls.swap(0, Ordering::SeqCst),
+        1,
+        "a state-changing call was sent again"
+    );
+    let failed = call(Safety::Idempotent).await.unwrap_err();
+    assert_eq!(failed.message(), "my own dependency is down");
+    assert_eq!(
+        calls.load(Ordering::SeqCst),
+        4,
+        "the first attempt and 3 retries"
+    );
+}
+
+#[tokio::test]
+async fn every_attempt_carries_the_deadline_so_the_server_gives_up_too() {
+    let (addr, gate) = grpc_server(settings()).await;
+    let raw = client(addr).await;
+    let policy = quick_retries(0).with_deadline(Duration::from_millis(200));
+    let ended = policy
+        .unary(
+            "Policy/Act",
+            Safety::Idempotent,
+            &raw,
+            act("wait"),
+            |mut c, r| async move { c.act(r).await },
+        )
+        .await
+        .unwrap_err();
+    // The server's grpc-timeout handling (or the client's own) ends the call.
+    assert!(
+        matches!(ended.code(), Code::Cancelled | Code::DeadlineExceeded),
+        "{ended:?}"
+    );
+    gate.add_permits(1);
 }
 
 // REST

@@ -22,7 +22,7 @@ use tpmddn_core::{AgentPose, CoreError, ErrorKind};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
-use crate::client::grpc_endpoint;
+use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::frame_from_wire;
 use crate::mapping::object_from_wire;
 use crate::server::{ServeError, grpc_router, serve_router};
@@ -606,6 +606,7 @@ pub struct DecisionClient {
     break_llm: pb::break_llm_client::BreakLlmClient<Channel>,
     locate_llm: pb::locate_llm_client::LocateLlmClient<Channel>,
     status_mllm: pb::status_mllm_client::StatusMllmClient<Channel>,
+    calls: CallPolicy,
 }
 
 impl DecisionClient {
@@ -637,6 +638,7 @@ impl DecisionClient {
             status_mllm: pb::status_mllm_client::StatusMllmClient::new(channel)
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
+            calls: CallPolicy::default(),
         }
     }
 }
@@ -652,9 +654,14 @@ fn bad_response(rpc: &str, e: CoreError) -> CoreError {
 impl BreakLlm for DecisionClient {
     async fn decompose(&self, request: BreakRequest) -> Result<Decomposition, CoreError> {
         let response = self
-            .break_llm
-            .clone()
-            .r#break(pb::BreakRequest::from(request))
+            .calls
+            .unary(
+                "BreakLlm/Break",
+                Safety::Idempotent,
+                &self.break_llm,
+                pb::BreakRequest::from(request),
+                |mut c, r| async move { c.r#break(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         Decomposition::try_from(response.into_inner())
@@ -666,9 +673,14 @@ impl BreakLlm for DecisionClient {
 impl LocateLlm for DecisionClient {
     async fn locate(&self, request: LocateRequest) -> Result<LocateAnswer, CoreError> {
         let response = self
-            .locate_llm
-            .clone()
-            .locate(pb::LocateRequest::from(request))
+            .calls
+            .unary(
+                "LocateLlm/Locate",
+                Safety::Idempotent,
+                &self.locate_llm,
+                pb::LocateRequest::from(request),
+                |mut c, r| async move { c.locate(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         LocateAnswer::try_from(response.into_inner())
@@ -680,9 +692,14 @@ impl LocateLlm for DecisionClient {
 impl StatusMllm for DecisionClient {
     async fn update_status(&self, request: StatusRequest) -> Result<StatusAnswer, CoreError> {
         let response = self
-            .status_mllm
-            .clone()
-            .update_status(pb::StatusRequest::from(request))
+            .calls
+            .unary(
+                "StatusMllm/UpdateStatus",
+                Safety::Idempotent,
+                &self.status_mllm,
+                pb::StatusRequest::from(request),
+                |mut c, r| async move { c.update_status(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         Ok(StatusAnswer::from(response.into_inner()))

@@ -27,7 +27,7 @@ use tpmddn_core::{AgentPose, CoreError, ErrorKind, Frame, Intrinsics};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
-use crate::client::grpc_endpoint;
+use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::server::{ServeError, grpc_router, serve_router};
 use crate::status::{error_from_status, server_status};
 use crate::v1 as pb;
@@ -42,6 +42,7 @@ pub struct DetectorClient {
     inner: pb::detector_client::DetectorClient<Channel>,
     info: DetectorInfo,
     min_score: Option<f32>,
+    calls: CallPolicy,
 }
 
 impl DetectorClient {
@@ -78,6 +79,7 @@ impl DetectorClient {
                 produces_masks: true,
             },
             min_score: None,
+            calls: CallPolicy::default(),
         }
     }
 
@@ -199,9 +201,14 @@ impl Detector for DetectorClient {
             want_masks: true,
         };
         let response = self
-            .inner
-            .clone()
-            .detect(request)
+            .calls
+            .unary(
+                "Detector/Detect",
+                Safety::Idempotent,
+                &self.inner,
+                request,
+                |mut c, r| async move { c.detect(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?
             .into_inner();

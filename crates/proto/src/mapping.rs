@@ -23,7 +23,7 @@ use tpmddn_core::{CoreError, ErrorKind, Frame, Panorama};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
-use crate::client::grpc_endpoint;
+use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::{
     f32_from_le_bytes, f32_to_le_bytes, frames_from_wire, u32_from_le_bytes, u32_to_le_bytes,
 };
@@ -398,6 +398,7 @@ where
 #[derive(Debug, Clone)]
 pub struct MappingClient {
     inner: pb::mapping_client::MappingClient<Channel>,
+    calls: CallPolicy,
 }
 
 /// The wire frames of `panorama`: as they arrived when it came over gRPC, coded otherwise.
@@ -418,14 +419,19 @@ impl MappingClient {
         settings: &MappingSettings,
     ) -> Result<IntegrateReport, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .integrate(pb::IntegrateRequest {
-                episode_id: episode_id.to_string(),
-                step,
-                frames,
-                settings: Some(settings_to_wire(settings)),
-            })
+            .calls
+            .unary(
+                "Mapping/Integrate",
+                Safety::UnsentOnly,
+                &self.inner,
+                pb::IntegrateRequest {
+                    episode_id: episode_id.to_string(),
+                    step,
+                    frames,
+                    settings: Some(settings_to_wire(settings)),
+                },
+                |mut c, r| async move { c.integrate(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         report_from_wire(response.into_inner()).map_err(|e| bad_response("Integrate", e))
@@ -451,6 +457,7 @@ impl MappingClient {
             inner: pb::mapping_client::MappingClient::new(channel)
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
+            calls: CallPolicy::default(),
         }
     }
 }
@@ -496,12 +503,17 @@ impl Mapper for MappingClient {
         classes: &[String],
     ) -> Result<Vec<ObjectMemoryEntry>, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .list_objects(pb::ListObjectsRequest {
-                episode_id: episode_id.to_string(),
-                object_classes: classes.to_vec(),
-            })
+            .calls
+            .unary(
+                "Mapping/ListObjects",
+                Safety::Idempotent,
+                &self.inner,
+                pb::ListObjectsRequest {
+                    episode_id: episode_id.to_string(),
+                    object_classes: classes.to_vec(),
+                },
+                |mut c, r| async move { c.list_objects(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         response
@@ -516,12 +528,17 @@ impl Mapper for MappingClient {
 
     async fn grids(&self, episode_id: &str, layers: &[GridLayer]) -> Result<Vec<Grid>, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .get_grids(pb::GetGridsRequest {
-                episode_id: episode_id.to_string(),
-                layers: layers.iter().map(|&l| grid_layer_to_wire(l)).collect(),
-            })
+            .calls
+            .unary(
+                "Mapping/GetGrids",
+                Safety::Idempotent,
+                &self.inner,
+                pb::GetGridsRequest {
+                    episode_id: episode_id.to_string(),
+                    layers: layers.iter().map(|&l| grid_layer_to_wire(l)).collect(),
+                },
+                |mut c, r| async move { c.get_grids(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         response
@@ -536,11 +553,16 @@ impl Mapper for MappingClient {
 
     async fn reset(&self, episode_id: &str) -> Result<u32, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .reset(pb::ResetMapRequest {
-                episode_id: episode_id.to_string(),
-            })
+            .calls
+            .unary(
+                "Mapping/Reset",
+                Safety::Idempotent,
+                &self.inner,
+                pb::ResetMapRequest {
+                    episode_id: episode_id.to_string(),
+                },
+                |mut c, r| async move { c.reset(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         Ok(response.into_inner().objects_removed)

@@ -26,7 +26,7 @@ use tpmddn_core::{AgentPose, CoreError, ErrorKind};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
-use crate::client::grpc_endpoint;
+use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::{
     action_from_wire, action_to_wire, f32_from_le_bytes, f32_to_le_bytes, feedback_from_wire,
     feedback_to_wire, frame_from_wire,
@@ -767,6 +767,7 @@ fn bad_response(rpc: &str, error: CoreError) -> CoreError {
 #[derive(Debug, Clone)]
 pub struct PlannerClient {
     inner: pb::planner_client::PlannerClient<Channel>,
+    calls: CallPolicy,
 }
 
 impl PlannerClient {
@@ -785,6 +786,7 @@ impl PlannerClient {
             inner: pb::planner_client::PlannerClient::new(channel)
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
+            calls: CallPolicy::default(),
         }
     }
 }
@@ -793,9 +795,14 @@ impl PlannerClient {
 impl Planner for PlannerClient {
     async fn plan(&self, request: PlanRequest) -> Result<PlanOutcome, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .plan(plan_request_to_wire(&request))
+            .calls
+            .unary(
+                "Planner/Plan",
+                Safety::Idempotent,
+                &self.inner,
+                plan_request_to_wire(&request),
+                |mut c, r| async move { c.plan(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         plan_outcome_from_wire(response.into_inner()).map_err(|e| bad_response("Planner/Plan", e))
@@ -803,9 +810,14 @@ impl Planner for PlannerClient {
 
     async fn correct(&self, request: CorrectRequest) -> Result<CorrectResponse, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .correct(correct_request_to_wire(&request))
+            .calls
+            .unary(
+                "Planner/Correct",
+                Safety::Idempotent,
+                &self.inner,
+                correct_request_to_wire(&request),
+                |mut c, r| async move { c.correct(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?;
         correct_response_from_wire(response.into_inner())
@@ -817,6 +829,7 @@ impl Planner for PlannerClient {
 #[derive(Debug, Clone)]
 pub struct PolicyClient {
     inner: pb::policy_client::PolicyClient<Channel>,
+    calls: CallPolicy,
 }
 
 impl PolicyClient {
@@ -834,6 +847,7 @@ impl PolicyClient {
             inner: pb::policy_client::PolicyClient::new(channel)
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
+            calls: CallPolicy::default(),
         }
     }
 }
@@ -842,9 +856,14 @@ impl PolicyClient {
 impl Policy for PolicyClient {
     async fn act(&self, request: ActRequest) -> Result<ActResponse, CoreError> {
         let response = self
-            .inner
-            .clone()
-            .act(act_request_to_wire(&request))
+            .calls
+            .unary(
+                "Policy/Act",
+                Safety::Idempotent,
+                &self.inner,
+                act_request_to_wire(&request),
+                |mut c, r| async move { c.act(r).await },
+            )
             .await
             .map_err(|s| error_from_status(&s))?
             .into_inner();
