@@ -22,6 +22,7 @@ use tpmddn_core::{AgentPose, CoreError, ErrorKind};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
+use crate::bounds;
 use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::frame_from_wire;
 use crate::mapping::object_from_wire;
@@ -475,9 +476,11 @@ where
         &self,
         request: Request<pb::BreakRequest>,
     ) -> Result<Response<pb::BreakResponse>, Status> {
-        let request = BreakRequest::from(request.into_inner());
+        let request = request.into_inner();
         let span = span(BREAK_LLM_SERVICE_NAME, "Break", &request.episode_id);
         async move {
+            bounds::check_break(&request).map_err(fail)?;
+            let request = BreakRequest::from(request);
             let answer = self.inner.decompose(request).await.map_err(fail)?;
             Ok(Response::new(answer.into()))
         }
@@ -498,6 +501,7 @@ where
         let request = request.into_inner();
         let span = span(LOCATE_LLM_SERVICE_NAME, "Locate", &request.episode_id);
         async move {
+            bounds::check_locate(&request).map_err(fail)?;
             let request = LocateRequest::try_from(request).map_err(fail)?;
             let answer = self.inner.locate(request).await.map_err(fail)?;
             Ok(Response::new(answer.into()))
@@ -523,6 +527,7 @@ where
             &request.episode_id,
         );
         async move {
+            bounds::check_status(&request).map_err(fail)?;
             let request = StatusRequest::try_from(request).map_err(fail)?;
             let answer = self.inner.update_status(request).await.map_err(fail)?;
             Ok(Response::new(answer.into()))

@@ -405,6 +405,7 @@ where
         &self,
         request: pb::DetectRequest,
     ) -> Result<Response<pb::DetectResponse>, Status> {
+        crate::bounds::check_detect(&request).map_err(|e| server_status(&e))?;
         let pb::DetectRequest {
             images,
             classes,

@@ -9,6 +9,8 @@
 //!   [`tpmddn_core::ports::Simulator`], and [`SimulatorClient`], a client that implements the
 //!   same port, so callers run the same code in one process or across machines.
 //! * [`runs`]: the run-length coding of a frame's RGB, instance and depth buffers on the wire.
+//! * [`bounds`]: the bounds of every request of the mapping, decision, planner, policy and
+//!   detector services.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
 //! * [`malloc`]: [`malloc::keep_freed_memory`], the malloc setting of a process moving frames.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
@@ -23,6 +25,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bounds;
 pub mod client;
 pub mod convert;
 pub mod decision;

@@ -23,6 +23,7 @@ use tpmddn_core::{CoreError, ErrorKind, Frame, Panorama};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
+use crate::bounds;
 use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::{
     f32_from_le_bytes, f32_to_le_bytes, frames_from_wire, u32_from_le_bytes, u32_to_le_bytes,
@@ -315,6 +316,7 @@ where
         let request = request.into_inner();
         let span = rpc_span("Integrate", &request.episode_id);
         async move {
+            bounds::check_integrate(&request).map_err(fail)?;
             let frames = frames_from_wire(request.frames, "frames").map_err(fail)?;
             let settings = settings_from_wire(request.settings);
             let report = self
@@ -335,6 +337,7 @@ where
         let request = request.into_inner();
         let span = rpc_span("ListObjects", &request.episode_id);
         async move {
+            bounds::check_list_objects(&request).map_err(fail)?;
             let objects = self
                 .inner
                 .objects(&request.episode_id, &request.object_classes)
@@ -355,6 +358,7 @@ where
         let request = request.into_inner();
         let span = rpc_span("GetGrids", &request.episode_id);
         async move {
+            bounds::check_episode_id(&request.episode_id).map_err(fail)?;
             let layers = request
                 .layers
                 .iter()
@@ -382,6 +386,7 @@ where
         let request = request.into_inner();
         let span = rpc_span("Reset", &request.episode_id);
         async move {
+            bounds::check_episode_id(&request.episode_id).map_err(fail)?;
             let objects_removed = self.inner.reset(&request.episode_id).await.map_err(fail)?;
             Ok(Response::new(pb::ResetMapResponse { objects_removed }))
         }

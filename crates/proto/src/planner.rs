@@ -26,6 +26,7 @@ use tpmddn_core::{AgentPose, CoreError, ErrorKind};
 use tracing::Instrument;
 
 use crate::MAX_MESSAGE_BYTES;
+use crate::bounds;
 use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::{
     action_from_wire, action_to_wire, f32_from_le_bytes, f32_to_le_bytes, feedback_from_wire,
@@ -691,6 +692,7 @@ where
         let request = request.into_inner();
         let span = span(PLANNER_SERVICE_NAME, "Plan", &request.episode_id);
         async move {
+            bounds::check_plan(&request).map_err(|e| server_status(&e))?;
             let request = plan_request_from_wire(request).map_err(|e| server_status(&e))?;
             let outcome = self
                 .inner
@@ -710,6 +712,7 @@ where
         let request = request.into_inner();
         let span = span(PLANNER_SERVICE_NAME, "Correct", &request.episode_id);
         async move {
+            bounds::check_correct(&request).map_err(|e| server_status(&e))?;
             let request = correct_request_from_wire(request).map_err(|e| server_status(&e))?;
             let response = self
                 .inner
@@ -735,6 +738,7 @@ where
         let request = request.into_inner();
         let span = span(POLICY_SERVICE_NAME, "Act", &request.episode_id);
         async move {
+            bounds::check_act(&request).map_err(|e| server_status(&e))?;
             let request = act_request_from_wire(request).map_err(|e| server_status(&e))?;
             let response = self
                 .inner
