@@ -1,0 +1,195 @@
+//! A fault test: `tpmddn serve orchestrator` runs AWMSystem with MASMap behind `tpmddn serve
+//! mapping` (its own process, on the same SQLite memory bank); the mapping service is killed
+//! (SIGKILL) mid-run and started again on the same port a second later. The run must end
+//! `succeeded` with every episode scored once and none recorded as an error: calls that could
+//! not reach the mapping service are retried with backoff, and an episode cut by the kill is
+//! run again from its start.
+//!
+//! Needs the embedded reasoner's model files (the decision modules run in the orchestrator);
+//! without them the test says so and skips, except under CI where that is a failure.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use tpmddn_proto::v1 as pb;
+use tpmddn_proto::v1::episodes_client::EpisodesClient;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A child process killed when dropped (a failing test leaves no server behind).
+struct Server(Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `tpmddn serve SERVICE ARGS...` and returns it with the address it printed as
+/// `<service> listening on ADDR`.
+fn start(service: &str, args: &[&str]) -> (Server, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
+        .arg("serve")
+        .arg(service)
+        .args(args)
+        .env_remove("TPMDDN_SIMULATOR_URL")
+        .env_remove("TPMDDN_MAPPING_URL")
+        .env_remove("TPMDDN_DECISION_URL")
+        .env_remove("TPMDDN_PLANNER_URL")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("the binary starts");
+    let stdout = child.stdout.take().expect("stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let prefix = format!("{service} listening on ");
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("the service prints its address")
+            .expect("stdout is text");
+        if let Some(a) = line.strip_prefix(&prefix) {
+            break a.to_string();
+        }
+    };
+    std::thread::spawn(move || for _ in lines {});
+    (Server(child), addr)
+}
+
+async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &str) -> pb::Run {
+    client
+        .get_run(pb::GetRunRequest {
+            run_id: id.into(),
+            include_episodes: true,
+        })
+        .await
+        .expect("get run")
+        .into_inner()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_run_survives_the_mapping_service_killed_and_restarted() {
+    let model = tpmddn_decision::default_model_dir();
+    if let Err(e) = tpmddn_decision::ModelFiles::in_dir(&model) {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must install the embedding model: {e}"
+        );
+        eprintln!("SKIPPED: the embedding model is not installed ({e})");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let db_url = format!("sqlite://{}?mode=rwc", dir.path().join("bank.db").display());
+    let episodes = 10;
+
+    let (mut mapping, mapping_addr) = start(
+        "mapping",
+        &["--listen", "127.0.0.1:0", "--database-url", &db_url],
+    );
+    let data = root().join("data/tpmddn-v1");
+    let mapping_url = format!("http://{mapping_addr}");
+    let (_orchestrator, addr) = start(
+        "orchestrator",
+        &[
+            "--listen",
+            "127.0.0.1:0",
+            "--http-listen",
+            "127.0.0.1:0",
+            "--database-url",
+            &db_url,
+            "--mapping",
+            &mapping_url,
+            "--data",
+            data.to_str().expect("a UTF-8 path"),
+        ],
+    );
+    let mut client = EpisodesClient::connect(format!("http://{addr}"))
+        .await
+        .expect("client");
+    let run = client
+        .submit_run(pb::SubmitRunRequest {
+            episodes: Some(pb::submit_run_request::Episodes::Dataset(
+                pb::DatasetSelection {
+                    split: "val".into(),
+                    episode_ids: vec![],
+                    limit: episodes,
+                },
+            )),
+            agent: Some(pb::AgentSpec {
+                method: "awm".into(),
+                ..Default::default()
+            }),
+            ..Default::default()
+        })
+        .await
+        .expect("submitted")
+        .into_inner();
+
+    // Kill the mapping service once an episode is recorded, and start it again a second later
+    // on the same port.
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let before = loop {
+        let r = run_state(&mut client, &run.run_id).await;
+        if r.episodes_done >= 1 {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "no episode ended within 300 s");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    mapping.0.kill().expect("SIGKILL");
+    let _ = mapping.0.wait();
+    assert!(
+        before.episodes_done < episodes,
+        "the run ended before the kill; nothing was tested"
+    );
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let (_mapping, again) = start(
+        "mapping",
+        &["--listen", &mapping_addr, "--database-url", &db_url],
+    );
+    assert_eq!(again, mapping_addr);
+
+    let deadline = Instant::now() + Duration::from_secs(600);
+    let after = loop {
+        let r = run_state(&mut client, &run.run_id).await;
+        if r.state != pb::RunState::Queued as i32 && r.state != pb::RunState::Running as i32 {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "the run did not end");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    let errors: Vec<String> = after
+        .episodes
+        .iter()
+        .filter_map(|e| {
+            e.error
+                .as_ref()
+                .map(|d| format!("{}: {} {}", e.episode_id, d.kind, d.message))
+        })
+        .collect();
+    assert!(errors.is_empty(), "episodes recorded as errors: {errors:?}");
+    assert_eq!(
+        after.state,
+        pb::RunState::Succeeded as i32,
+        "{:?}",
+        after.error
+    );
+    assert_eq!(after.episodes_done, episodes);
+    let mut ids: Vec<&str> = after
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(
+        ids.len(),
+        episodes as usize,
+        "an episode is missing or twice"
+    );
+}
