@@ -2,7 +2,6 @@
 //! concurrent sessions addressed by id, and the [`Simulator`] port over them.
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use async_trait::async_trait;
@@ -14,7 +13,7 @@ use tpmddn_core::pose::normalize_yaw_deg;
 use tpmddn_core::scene::{
     AgentConfig, SceneInfo, SceneSource, SessionInfo, SessionSpec, StepOutcome,
 };
-use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError, Frame, Intrinsics};
+use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError, Frame, Intrinsics, limits};
 
 use crate::catalogue::{AssetSplit, Catalogue};
 use crate::generator::{GeneratorConfig, generate_house};
@@ -28,6 +27,13 @@ use crate::scene::Scene;
 pub const NEAR_M: f32 = 0.05;
 /// Far clipping distance of the camera, metres.
 pub const FAR_M: f32 = 50.0;
+
+/// Most cells of a house's navigable grid (2048 × 2048: a house 204.8 m across at the default
+/// 0.1 m cell, 41 m at the finest, 0.02 m). The grid is built when a session opens and every
+/// geodesic distance walks it (4 bytes a cell), so a house JSON with a floor kilometres wide,
+/// or a fine cell on a large house, is refused at `CreateSession` instead of allocating
+/// without bound. The largest ProcTHOR houses are about 30 m across.
+pub const MAX_NAV_GRID_CELLS: u64 = 2048 * 2048;
 
 /// A house with everything a session needs, shared by all sessions on it.
 pub struct PreparedHouse {
@@ -130,7 +136,8 @@ impl PreparedHouse {
         }
     }
 
-    /// Renders the frame an agent at `pose` sees, using `buffers` as scratch.
+    /// Renders the frame an agent at `pose` sees, using `buffers` as scratch (the frame gets
+    /// copies of them).
     pub fn frame(
         &self,
         pose: &AgentPose,
@@ -139,14 +146,49 @@ impl PreparedHouse {
     ) -> Frame {
         let camera = Self::camera(pose, agent);
         self.renderer.render(&camera, buffers);
+        Frame {
+            width: buffers.width,
+            height: buffers.height,
+            rgb: buffers.rgb.clone(),
+            depth_m: buffers.depth_m.clone(),
+            instance: buffers.instance.clone(),
+            instance_types: self.instance_types(&buffers.instance),
+            intrinsics: Intrinsics::from_hfov(agent.width, agent.height, agent.hfov_deg),
+            world_from_camera: world_from_camera(pose, agent.camera_height_m),
+            agent_pose: *pose,
+        }
+    }
+
+    /// Renders the frame an agent at `pose` sees into buffers of its own, which the frame then
+    /// owns (no scratch kept, nothing copied): what a session call uses, so that an open session
+    /// holds no image memory between calls.
+    pub fn render_frame(&self, pose: &AgentPose, agent: &AgentConfig) -> Frame {
+        let mut buffers = FrameBuffers::new(agent.width, agent.height);
+        self.renderer
+            .render(&Self::camera(pose, agent), &mut buffers);
+        let instance_types = self.instance_types(&buffers.instance);
+        Frame {
+            width: buffers.width,
+            height: buffers.height,
+            rgb: buffers.rgb,
+            depth_m: buffers.depth_m,
+            instance: buffers.instance,
+            instance_types,
+            intrinsics: Intrinsics::from_hfov(agent.width, agent.height, agent.hfov_deg),
+            world_from_camera: world_from_camera(pose, agent.camera_height_m),
+            agent_pose: *pose,
+        }
+    }
+
+    /// The id → type map of the instance ids in `instance` (0, nothing, left out).
+    fn instance_types(&self, instance: &[u32]) -> BTreeMap<u32, String> {
         let mut seen = vec![false; self.scene.objects.len() + 1];
-        for &id in &buffers.instance {
+        for &id in instance {
             if let Some(s) = seen.get_mut(id as usize) {
                 *s = true;
             }
         }
-        let instance_types: BTreeMap<u32, String> = seen
-            .iter()
+        seen.iter()
             .enumerate()
             .filter(|(id, s)| **s && *id > 0)
             .filter_map(|(id, _)| {
@@ -154,18 +196,7 @@ impl PreparedHouse {
                     .object(id as u32)
                     .map(|o| (id as u32, o.object_type.clone()))
             })
-            .collect();
-        Frame {
-            width: buffers.width,
-            height: buffers.height,
-            rgb: buffers.rgb.clone(),
-            depth_m: buffers.depth_m.clone(),
-            instance: buffers.instance.clone(),
-            instance_types,
-            intrinsics: Intrinsics::from_hfov(agent.width, agent.height, agent.hfov_deg),
-            world_from_camera: world_from_camera(pose, agent.camera_height_m),
-            agent_pose: *pose,
-        }
+            .collect()
     }
 
     /// Applies `action` to `pose` and returns the feedback and the new pose.
@@ -237,24 +268,52 @@ pub fn world_from_camera(pose: &AgentPose, camera_height_m: f64) -> Isometry3<f6
     Isometry3::from_parts(Translation3::new(pose.x, camera_height_m, pose.z), rotation)
 }
 
+/// Refuses a house whose navigable grid at `cell_m` would have more than
+/// [`MAX_NAV_GRID_CELLS`] cells (or whose floor has no finite extent), naming its size.
+fn check_grid_size(scene: &Scene, cell_m: f64) -> Result<(), CoreError> {
+    let b = scene.bounds_xz();
+    let (w, d) = (b[2] - b[0], b[3] - b[1]);
+    if !(w.is_finite() && d.is_finite() && w >= 0.0 && d >= 0.0) {
+        return Err(CoreError::invalid_argument(format!(
+            "scene: house {:?} has no floor of finite extent",
+            scene.house_id
+        )));
+    }
+    let cols = (w / cell_m).ceil().max(1.0);
+    let rows = (d / cell_m).ceil().max(1.0);
+    let cells = cols * rows;
+    if cells > MAX_NAV_GRID_CELLS as f64 {
+        return Err(CoreError::invalid_argument(format!(
+            "scene: house {:?} spans {w:.1} m × {d:.1} m: at agent.grid_cell_m {cell_m} m its \
+             navigable grid would have {cells:.0} cells, at most {MAX_NAV_GRID_CELLS}",
+            scene.house_id
+        )));
+    }
+    Ok(())
+}
+
+/// An open session: its house (shared), settings and pose. It keeps no image buffers: each
+/// observation renders into buffers of its own that leave with the answer.
 struct Session {
     house: Arc<PreparedHouse>,
     agent: AgentConfig,
     start: AgentPose,
     pose: AgentPose,
     steps: u32,
-    buffers: FrameBuffers,
 }
 
 /// How many prepared houses the engine keeps for reuse.
 const HOUSE_CACHE: usize = 32;
 
 /// The in-process simulator: implements the [`Simulator`] port.
+///
+/// Session ids are unguessable ([`limits::unguessable_id`], `s-` and 32 hex digits). The engine
+/// itself trusts its caller (any caller may use any session id it holds); the gRPC adapter
+/// (`tpmddn_proto::simulator`) binds sessions to the caller that opened them.
 pub struct SimulatorEngine {
     catalogue: &'static Catalogue,
     sessions: Mutex<HashMap<String, Arc<Mutex<Session>>>>,
     houses: Mutex<VecDeque<(String, Arc<PreparedHouse>)>>,
-    next_session: AtomicU64,
     max_sessions: usize,
     episodes: Option<Arc<dyn EpisodeResolver>>,
 }
@@ -277,7 +336,6 @@ impl SimulatorEngine {
             catalogue,
             sessions: Mutex::new(HashMap::new()),
             houses: Mutex::new(VecDeque::new()),
-            next_session: AtomicU64::new(1),
             max_sessions,
             episodes: None,
         }
@@ -304,8 +362,15 @@ impl SimulatorEngine {
                 format!("gen:{seed}:{rooms:?}:{asset_split:?}")
             }
             SceneSource::Ithor { scene } => format!("ithor:{scene}"),
-            // The whole text is the key: a house JSON is cached only under its exact text.
-            SceneSource::HouseJson { name, json } => format!("json:{}:{name}:{json}", name.len()),
+            // A house JSON is cached only under its exact text (its SHA-256) and name.
+            SceneSource::HouseJson { name, json } => {
+                use sha2::{Digest, Sha256};
+                let digest: String = Sha256::digest(json.as_bytes())
+                    .iter()
+                    .map(|b| format!("{b:02x}"))
+                    .collect();
+                format!("json:{}:{name}:{digest}", name.len())
+            }
             SceneSource::Episode { split, episode_id } => {
                 let (inner, _) = self.resolve_episode(split, episode_id)?;
                 return self.prepare(&inner, agent);
@@ -362,6 +427,7 @@ impl SimulatorEngine {
                 Scene::from_ithor(room)
             }
         };
+        check_grid_size(&scene, agent.grid_cell_m)?;
         let prepared = Arc::new(PreparedHouse::new(scene, agent.radius_m, agent.grid_cell_m));
         let mut cache = lock(&self.houses);
         cache.push_back((key, prepared.clone()));
@@ -409,9 +475,10 @@ impl SimulatorEngine {
         }
     }
 
-    /// Opens a session (the synchronous core of [`Simulator::create_session`]).
+    /// Opens a session (the synchronous core of [`Simulator::create_session`]); the spec is
+    /// checked first ([`SessionSpec::validate`]: every bound, before any house is built).
     pub fn open(&self, spec: SessionSpec) -> Result<SessionInfo, CoreError> {
-        spec.agent.validate()?;
+        spec.validate()?;
         if lock(&self.sessions).len() >= self.max_sessions {
             return Err(CoreError::new(
                 tpmddn_core::ErrorKind::ResourceExhausted,
@@ -440,14 +507,13 @@ impl SimulatorEngine {
                 .random_pose(spec.start_seed, spec.agent.rotate_step_deg, &spec.agent)
                 .ok_or_else(|| CoreError::invalid_argument("the house has no navigable cell"))?,
         };
-        let id = format!("s{}", self.next_session.fetch_add(1, Ordering::Relaxed));
+        let id = limits::unguessable_id("s")?;
         let session = Session {
             house,
             agent: spec.agent,
             start,
             pose: start,
             steps: 0,
-            buffers: FrameBuffers::new(spec.agent.width, spec.agent.height),
         };
         let info = Self::info(&id, &session);
         lock(&self.sessions).insert(id, Arc::new(Mutex::new(session)));
@@ -495,16 +561,14 @@ impl SimulatorEngine {
     /// The current frame.
     pub fn observe_session(&self, session_id: &str) -> Result<Frame, CoreError> {
         let s = self.session(session_id)?;
-        let mut guard = lock(&s);
-        let s = &mut *guard;
-        Ok(s.house.frame(&s.pose, &s.agent, &mut s.buffers))
+        let s = lock(&s);
+        Ok(s.house.render_frame(&s.pose, &s.agent))
     }
 
     /// A panorama: `panorama_views` frames at evenly spaced yaws from the current one.
     pub fn panorama_session(&self, session_id: &str) -> Result<Vec<Frame>, CoreError> {
         let s = self.session(session_id)?;
-        let mut guard = lock(&s);
-        let s = &mut *guard;
+        let s = lock(&s);
         let n = s.agent.panorama_views;
         Ok((0..n)
             .map(|k| {
@@ -514,7 +578,7 @@ impl SimulatorEngine {
                     ),
                     ..s.pose
                 };
-                s.house.frame(&pose, &s.agent, &mut s.buffers)
+                s.house.render_frame(&pose, &s.agent)
             })
             .collect())
     }

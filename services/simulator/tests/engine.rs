@@ -653,3 +653,84 @@ fn house_json_houses_are_prepared_once_per_exact_text() {
         assert!(e.message.contains("bad.json"), "{}", e.message);
     }
 }
+
+/// A square room `side` metres wide (x, z in [0, side]) with four walls and nothing in it.
+fn square_room_json(side: f64) -> String {
+    let wall = |id: &str, a: [f64; 2], b: [f64; 2]| {
+        json!({
+            "id": id, "roomId": "room|1", "material": {"name": "PureWhite"},
+            "polygon": [
+                {"x": a[0], "y": 0.0, "z": a[1]}, {"x": b[0], "y": 0.0, "z": b[1]},
+                {"x": a[0], "y": 2.5, "z": a[1]}, {"x": b[0], "y": 2.5, "z": b[1]}
+            ]
+        })
+    };
+    json!({
+        "rooms": [{
+            "id": "room|1", "roomType": "LivingRoom",
+            "floorPolygon": [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.0, "y": 0.0, "z": side},
+                             {"x": side, "y": 0.0, "z": side}, {"x": side, "y": 0.0, "z": 0.0}]
+        }],
+        "walls": [
+            wall("wall|1|south", [0.0, 0.0], [side, 0.0]),
+            wall("wall|1|north", [0.0, side], [side, side]),
+            wall("wall|1|west", [0.0, 0.0], [0.0, side]),
+            wall("wall|1|east", [side, 0.0], [side, side]),
+        ],
+        "doors": [], "windows": [], "objects": [],
+        "metadata": {"schema": "1.0.0"}
+    })
+    .to_string()
+}
+
+#[test]
+fn session_ids_are_unguessable() {
+    let engine = SimulatorEngine::default();
+    let ids: std::collections::BTreeSet<String> = (0..20)
+        .map(|_| {
+            open(
+                &engine,
+                room_json(false, json!([])),
+                AgentPose::new(2.0, 2.0, 0.0),
+            )
+        })
+        .collect();
+    assert_eq!(ids.len(), 20);
+    for id in &ids {
+        assert_eq!(id.len(), 2 + 32, "{id}");
+        assert!(id.starts_with("s-"), "{id}");
+        assert!(id[2..].chars().all(|c| c.is_ascii_hexdigit()), "{id}");
+    }
+}
+
+#[test]
+fn a_house_too_large_for_its_navigable_grid_is_refused_before_it_is_built() {
+    let engine = SimulatorEngine::default();
+    let spec = |side: f64, grid_cell_m: f64| SessionSpec {
+        scene: SceneSource::HouseJson {
+            name: format!("{side}m.json"),
+            json: square_room_json(side),
+        },
+        agent: AgentConfig {
+            grid_cell_m,
+            ..AgentConfig::default()
+        },
+        start_pose: Some(AgentPose::new(1.0, 1.0, 0.0)),
+        start_seed: 0,
+    };
+    // A floor a kilometre wide: 10^8 cells at 0.1 m.
+    let e = engine.open(spec(1000.0, 0.1)).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::InvalidArgument);
+    assert!(
+        e.message
+            .starts_with("scene: house \"1000m.json\" spans 1000.0 m × 1000.0 m")
+            && e.message.contains("agent.grid_cell_m 0.1")
+            && e.message.contains("at most 4194304"),
+        "{}",
+        e.message
+    );
+    // 60 m across is fine at 0.1 m (360,000 cells) but not at 0.02 m (9,000,000).
+    assert!(engine.open(spec(60.0, 0.1)).is_ok());
+    let e = engine.open(spec(60.0, 0.02)).unwrap_err();
+    assert!(e.message.contains("9000000 cells"), "{}", e.message);
+}
