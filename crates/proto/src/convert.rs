@@ -6,8 +6,10 @@
 //! [`CoreError`] of kind [`ErrorKind::InvalidArgument`](tpmddn_core::ErrorKind) whose message
 //! starts with the offending field (`frames[3].rgb: ...`).
 //!
-//! Semantic checks (is the pose navigable, is the agent setting in range) are the domain's, not
-//! the wire's: an [`AgentConfig`] is converted as given and validated by the simulator.
+//! Bounds are checked here, before any work: a `CreateSessionRequest` converts only when every
+//! field is within its documented bound ([`SessionSpec::validate`]: agent settings and the
+//! pixels a frame and a panorama may have, text lengths of the scene source). Checks that need
+//! the house (is the start pose navigable) are the simulator's.
 
 use std::fmt::Display;
 
@@ -735,17 +737,21 @@ impl From<SessionSpec> for pb::CreateSessionRequest {
 }
 
 /// `scene` is required; an unset `agent` (or any unset field of it) takes
-/// [`AgentConfig::default`] values.
+/// [`AgentConfig::default`] values. Every bound is checked ([`SessionSpec::validate`]): a
+/// field out of range, a text too long, or a frame or panorama with too many pixels is
+/// `InvalidArgument` naming the field or fields (`agent.width × agent.height × ...`).
 impl TryFrom<pb::CreateSessionRequest> for SessionSpec {
     type Error = CoreError;
     fn try_from(request: pb::CreateSessionRequest) -> Result<Self, Self::Error> {
         let scene = scene_source_from_wire(required(request.scene, "scene")?, "scene")?;
-        Ok(SessionSpec {
+        let spec = SessionSpec {
             scene,
             agent: request.agent.map(AgentConfig::from).unwrap_or_default(),
             start_pose: request.start_pose.map(Into::into),
             start_seed: request.start_seed,
-        })
+        };
+        spec.validate()?;
+        Ok(spec)
     }
 }
 
@@ -758,10 +764,14 @@ impl From<SessionInfo> for pb::SessionInfo {
             rooms: info.rooms,
             objects: info.objects,
             navigable_area_m2: info.navigable_area_m2,
+            // The gRPC adapter sets it in its answer to CreateSession.
+            session_token: String::new(),
         }
     }
 }
 
+/// The session token (`session_token`) is not part of the domain's session: the
+/// [`crate::SimulatorClient`] keeps it.
 impl TryFrom<pb::SessionInfo> for SessionInfo {
     type Error = CoreError;
     fn try_from(info: pb::SessionInfo) -> Result<Self, Self::Error> {

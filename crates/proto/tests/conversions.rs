@@ -661,3 +661,86 @@ fn act_requests_carry_the_run_s_success_distance() {
     let back = act_request_from_wire(act_request_to_wire(&unset)).unwrap();
     assert_eq!(back.success_distance_m, None);
 }
+
+#[test]
+fn create_session_requests_are_bounded_and_refused_naming_the_fields() {
+    let request =
+        |agent: pb::AgentConfig, source: pb::scene_source::Source| pb::CreateSessionRequest {
+            scene: Some(pb::SceneSource {
+                source: Some(source),
+            }),
+            agent: Some(agent),
+            start_pose: None,
+            start_seed: 0,
+        };
+    let ithor = || {
+        pb::scene_source::Source::Ithor(pb::IthorScene {
+            scene: "FloorPlan1".into(),
+        })
+    };
+    // The request that took the simulator down: 4096 × 4096, 360 views.
+    let huge = pb::AgentConfig {
+        width: Some(4096),
+        height: Some(4096),
+        panorama_views: Some(360),
+        ..Default::default()
+    };
+    let message = assert_invalid(
+        SessionSpec::try_from(request(huge, ithor())),
+        "agent.width × agent.height: at most 1048576 pixels a frame",
+    );
+    assert!(message.contains("4096 × 4096 = 16777216"), "{message}");
+    let panorama = pb::AgentConfig {
+        width: Some(1024),
+        height: Some(1024),
+        panorama_views: Some(4),
+        ..Default::default()
+    };
+    assert_invalid(
+        SessionSpec::try_from(request(panorama, ithor())),
+        "agent.width × agent.height × agent.panorama_views: at most 3686400 pixels",
+    );
+    // At both caps it converts.
+    for (w, h, views) in [(1024, 1024, 3), (640, 480, 12)] {
+        let at_cap = pb::AgentConfig {
+            width: Some(w),
+            height: Some(h),
+            panorama_views: Some(views),
+            ..Default::default()
+        };
+        assert!(SessionSpec::try_from(request(at_cap, ithor())).is_ok());
+    }
+    // Ranges and texts.
+    let views = pb::AgentConfig {
+        panorama_views: Some(361),
+        ..Default::default()
+    };
+    assert_invalid(
+        SessionSpec::try_from(request(views, ithor())),
+        "agent.panorama_views: must be in 1..=360",
+    );
+    let long_json = pb::scene_source::Source::HouseJson(pb::HouseJson {
+        name: "h.json".into(),
+        json: "x".repeat(tpmddn_core::limits::MAX_HOUSE_JSON_BYTES + 1),
+    });
+    assert_invalid(
+        SessionSpec::try_from(request(pb::AgentConfig::default(), long_json)),
+        "scene.house_json.json: at most 8388608 bytes",
+    );
+    let long_episode = pb::scene_source::Source::Episode(pb::EpisodeScene {
+        split: "val".into(),
+        episode_id: "e".repeat(129),
+    });
+    assert_invalid(
+        SessionSpec::try_from(request(pb::AgentConfig::default(), long_episode)),
+        "scene.episode.episode_id: at most 128 bytes",
+    );
+    let nan_pose = pb::CreateSessionRequest {
+        start_pose: Some(pb::AgentPose {
+            x: f64::NAN,
+            ..Default::default()
+        }),
+        ..request(pb::AgentConfig::default(), ithor())
+    };
+    assert_invalid(SessionSpec::try_from(nan_pose), "start_pose:");
+}

@@ -21,6 +21,7 @@ use tpmddn_core::{
     SceneSource,
 };
 use tpmddn_proto::grpc_endpoint;
+use tpmddn_proto::simulator::SESSION_TOKEN_METADATA;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::{SIMULATOR_SERVICE_NAME, ServeError, SimulatorClient, serve_simulator};
 
@@ -48,16 +49,19 @@ fn not_found(session_id: &str) -> CoreError {
 }
 
 impl FakeSimulator {
+    /// The session; a session on a house named `explode` fails as a server would.
     fn session(&self, session_id: &str) -> Result<FakeSession, CoreError> {
-        if session_id == "explode" {
-            return Err(CoreError::internal("the renderer fell over"));
-        }
-        self.sessions
+        let s = self
+            .sessions
             .lock()
             .unwrap()
             .get(session_id)
             .cloned()
-            .ok_or_else(|| not_found(session_id))
+            .ok_or_else(|| not_found(session_id))?;
+        if s.house_id == "explode" {
+            return Err(CoreError::internal("the renderer fell over"));
+        }
+        Ok(s)
     }
 
     fn info(session_id: &str, s: &FakeSession) -> SessionInfo {
@@ -326,6 +330,26 @@ impl TestServer {
     }
 }
 
+/// `message` as a raw request carrying the session token `token`.
+fn with_token<T>(message: T, token: &str) -> tonic::Request<T> {
+    let mut request = tonic::Request::new(message);
+    request
+        .metadata_mut()
+        .insert(SESSION_TOKEN_METADATA, token.parse().unwrap());
+    request
+}
+
+/// A session on a house named `explode`, whose calls fail inside the simulator.
+fn exploding() -> SessionSpec {
+    SessionSpec {
+        scene: SceneSource::HouseJson {
+            name: "explode".into(),
+            json: "{}".into(),
+        },
+        ..spec(0)
+    }
+}
+
 fn spec(seed: u64) -> SessionSpec {
     SessionSpec {
         scene: SceneSource::Generated {
@@ -465,10 +489,14 @@ async fn a_twelve_view_panorama_larger_than_four_mib_arrives_whole() {
 
     // Control: a generated client left at tonic's default decode limit refuses it.
     let mut default_limits = pb::simulator_client::SimulatorClient::new(server.channel().await);
+    let token = client.session_token(&info.session_id).unwrap();
     let status = default_limits
-        .panorama(pb::PanoramaRequest {
-            session_id: info.session_id.clone(),
-        })
+        .panorama(with_token(
+            pb::PanoramaRequest {
+                session_id: info.session_id.clone(),
+            },
+            &token,
+        ))
         .await
         .unwrap_err();
     assert_eq!(status.code(), tonic::Code::OutOfRange, "{status:?}");
@@ -524,12 +552,18 @@ async fn port_errors_arrive_with_their_kind_and_message() {
     let server = TestServer::start(Arc::new(FakeSimulator::default())).await;
     let client = server.client().await;
 
+    // An unknown session is refused by the session guard, before the simulator.
     let err = client.step("nope", Action::MoveAhead).await.unwrap_err();
-    assert_eq!(err, not_found("nope"));
     assert_eq!(err.kind, ErrorKind::NotFound);
-    assert_eq!(err.message, "no session \"nope\"");
+    assert!(
+        err.message.starts_with("no session \"nope\": it expired"),
+        "{}",
+        err.message
+    );
 
-    let err = client.observe("explode").await.unwrap_err();
+    // The simulator's own errors arrive as it raised them.
+    let boom = client.create_session(exploding()).await.unwrap();
+    let err = client.observe(&boom.session_id).await.unwrap_err();
     assert_eq!(err, CoreError::internal("the renderer fell over"));
 
     let bad = SessionSpec {
@@ -556,22 +590,29 @@ async fn malformed_requests_are_invalid_arguments() {
     let client = SimulatorClient::connect(&server.url()).await.unwrap();
     let info = client.create_session(spec(2)).await.unwrap();
 
+    let token = client.session_token(&info.session_id).unwrap();
     let mut raw = pb::simulator_client::SimulatorClient::new(server.channel().await);
     let status = raw
-        .step(pb::StepRequest {
-            session_id: info.session_id.clone(),
-            action: 42,
-        })
+        .step(with_token(
+            pb::StepRequest {
+                session_id: info.session_id.clone(),
+                action: 42,
+            },
+            &token,
+        ))
         .await
         .unwrap_err();
     assert_eq!(status.code(), tonic::Code::InvalidArgument);
     assert!(status.message().starts_with("action:") && status.message().contains("42"));
 
     let status = raw
-        .step(pb::StepRequest {
-            session_id: info.session_id.clone(),
-            action: pb::Action::Unspecified as i32,
-        })
+        .step(with_token(
+            pb::StepRequest {
+                session_id: info.session_id.clone(),
+                action: pb::Action::Unspecified as i32,
+            },
+            &token,
+        ))
         .await
         .unwrap_err();
     assert_eq!(status.code(), tonic::Code::InvalidArgument);
@@ -588,11 +629,14 @@ async fn malformed_requests_are_invalid_arguments() {
     );
 
     let status = raw
-        .geodesic_distance(pb::GeodesicDistanceRequest {
-            session_id: info.session_id.clone(),
-            from: None,
-            to: Some(pb::PointXz { x: 1.0, z: 1.0 }),
-        })
+        .geodesic_distance(with_token(
+            pb::GeodesicDistanceRequest {
+                session_id: info.session_id.clone(),
+                from: None,
+                to: Some(pb::PointXz { x: 1.0, z: 1.0 }),
+            },
+            &token,
+        ))
         .await
         .unwrap_err();
     assert_eq!(status.code(), tonic::Code::InvalidArgument);
@@ -613,6 +657,13 @@ async fn malformed_requests_are_invalid_arguments() {
         .await
         .unwrap()
         .into_inner();
+    // A session opened by another client is used with its token.
+    assert!(created.session_token.starts_with("t-"));
+    let err = client.panorama(&created.session_id).await.unwrap_err();
+    assert_eq!(err.kind, ErrorKind::PermissionDenied, "{}", err.message);
+    client
+        .adopt_session(&created.session_id, &created.session_token)
+        .unwrap();
     let frames = client.panorama(&created.session_id).await.unwrap();
     assert_eq!(frames.len(), AgentConfig::default().panorama_views as usize);
     assert_eq!(frames[0].width, AgentConfig::default().width);
@@ -782,8 +833,9 @@ async fn servers_log_internal_errors_once_and_client_errors_not_at_all() {
         client.step("nope", Action::Done).await.unwrap_err().kind,
         ErrorKind::NotFound
     );
+    let boom = client.create_session(exploding()).await.unwrap();
     assert_eq!(
-        client.observe("explode").await.unwrap_err().kind,
+        client.observe(&boom.session_id).await.unwrap_err().kind,
         ErrorKind::Internal
     );
     server.stop().await;
