@@ -76,17 +76,11 @@ pub struct MetricsArgs {
 /// Services that can be served.
 #[derive(Debug, Subcommand)]
 pub enum ServeCommand {
-    /// The simulator service (gRPC, with health and reflection): many concurrent sessions.
-    Simulator {
-        /// Address to listen on (`host:port`; port 0 picks a free one, printed on stdout).
-        #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50051")]
-        listen: String,
-        /// Most sessions open at once.
-        #[arg(long, env = "TPMDDN_MAX_SESSIONS", default_value_t = 1024)]
-        max_sessions: usize,
-        #[command(flatten)]
-        metrics: MetricsArgs,
-    },
+    /// The simulator service (gRPC, with health and reflection): many concurrent sessions,
+    /// each bound to its opener by a session token, closed when idle, at most
+    /// `--max-sessions-per-caller` a caller. Ground truth (`GetSceneInfo`, `GeodesicDistance`)
+    /// only on `--trusted-listen`.
+    Simulator(SimulatorArgs),
     /// The motion planner (`tpmddn.v1.Planner`: plan, correct) and the fast-tempo policy
     /// (`tpmddn.v1.Policy`: act), gRPC with health and reflection. A request carries its grid,
     /// or, with `--mapping`, is planned on the episode's MASMap grids from the mapping service.
@@ -117,6 +111,148 @@ pub enum ServeCommand {
     /// them in the simulator (in process, or the one given by URL); unfinished ones are scored
     /// again after a restart.
     Leaderboard(LeaderboardArgs),
+}
+
+/// `serve simulator` arguments.
+#[derive(Debug, Args)]
+pub struct SimulatorArgs {
+    /// Address to listen on, for agents (`host:port`; port 0 picks a free one, printed on
+    /// stdout as `simulator listening on ADDR`). Serves every call but the ground-truth ones,
+    /// which answer PERMISSION_DENIED.
+    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50051")]
+    listen: String,
+    /// Also listen on this address for trusted in-cluster callers only (the orchestrator's
+    /// evaluator, the leaderboard's replayer), serving every call, `GetSceneInfo` and
+    /// `GeodesicDistance` included; printed as `simulator trusted listening on ADDR`. Both
+    /// listeners share one session table. Unset: no listener serves ground truth.
+    #[arg(long, env = "TPMDDN_TRUSTED_LISTEN")]
+    trusted_listen: Option<String>,
+    /// Most sessions open at once, all callers together.
+    #[arg(long, env = "TPMDDN_MAX_SESSIONS", default_value_t = 1024)]
+    max_sessions: usize,
+    /// Most sessions one caller may hold open (the caller: its `authorization: Bearer TOKEN`
+    /// metadata, else its IP address); beyond it CreateSession is RESOURCE_EXHAUSTED.
+    #[arg(
+        long,
+        env = "TPMDDN_MAX_SESSIONS_PER_CALLER",
+        default_value_t = tpmddn_proto::simulator::DEFAULT_MAX_SESSIONS_PER_CALLER,
+        value_parser = parse_sessions_per_caller
+    )]
+    max_sessions_per_caller: usize,
+    /// Close a session no call has used for this long: a number and a unit, `ms`, `s`, `m` or
+    /// `h`, combined as in `1h30m` (a bare number is seconds). Later calls on it are NOT_FOUND.
+    #[arg(
+        long,
+        env = "TPMDDN_SESSION_IDLE_TIMEOUT",
+        default_value = "10m",
+        value_parser = parse_duration
+    )]
+    session_idle_timeout: std::time::Duration,
+    #[command(flatten)]
+    metrics: MetricsArgs,
+}
+
+/// A positive duration written as numbers with units (`ms`, `s`, `m`, `h`: `10m`, `30s`,
+/// `1h30m`, `250ms`) or a bare number of seconds (`600`).
+pub(crate) fn parse_duration(text: &str) -> Result<std::time::Duration, String> {
+    use std::time::Duration;
+    let text = text.trim();
+    let bad = || format!("{text:?} is not a duration like 10m, 30s, 1h30m, 250ms or 600");
+    if let Ok(seconds) = text.parse::<u64>() {
+        return match seconds {
+            0 => Err("the duration must be positive".into()),
+            s => Ok(Duration::from_secs(s)),
+        };
+    }
+    let mut total = Duration::ZERO;
+    let mut rest = text;
+    while !rest.is_empty() {
+        let digits = rest.find(|c: char| !c.is_ascii_digit()).ok_or_else(bad)?;
+        if digits == 0 {
+            return Err(bad());
+        }
+        let n: u64 = rest[..digits].parse().map_err(|_| bad())?;
+        rest = &rest[digits..];
+        let unit_len = rest
+            .find(|c: char| c.is_ascii_digit())
+            .unwrap_or(rest.len());
+        let part = match &rest[..unit_len] {
+            "ms" => Duration::from_millis(n),
+            "s" => Duration::from_secs(n),
+            "m" => Duration::from_secs(n.checked_mul(60).ok_or_else(bad)?),
+            "h" => Duration::from_secs(n.checked_mul(3600).ok_or_else(bad)?),
+            _ => return Err(bad()),
+        };
+        total = total.checked_add(part).ok_or_else(bad)?;
+        rest = &rest[unit_len..];
+    }
+    if total.is_zero() {
+        return Err("the duration must be positive".into());
+    }
+    Ok(total)
+}
+
+#[cfg(test)]
+mod duration_tests {
+    use super::parse_duration;
+    use std::time::Duration;
+
+    #[test]
+    fn durations_take_units_or_bare_seconds() {
+        assert_eq!(parse_duration("10m"), Ok(Duration::from_secs(600)));
+        assert_eq!(parse_duration("30s"), Ok(Duration::from_secs(30)));
+        assert_eq!(parse_duration("1h30m"), Ok(Duration::from_secs(5400)));
+        assert_eq!(parse_duration("250ms"), Ok(Duration::from_millis(250)));
+        assert_eq!(parse_duration("600"), Ok(Duration::from_secs(600)));
+        for bad in ["", "0", "0s", "m", "10 minutes", "5d", "-3s", "1.5m"] {
+            assert!(parse_duration(bad).is_err(), "{bad:?} was accepted");
+        }
+    }
+}
+
+/// A per-caller session cap: a whole number, at least 1.
+fn parse_sessions_per_caller(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(0) => Err("a caller must be allowed at least 1 session".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("{text:?} is not a whole number")),
+    }
+}
+
+/// Serves the simulator: one engine and one session table behind the agent listener and, when
+/// asked, the trusted one, until Ctrl-C or SIGTERM.
+async fn serve_simulator(args: SimulatorArgs) -> anyhow::Result<()> {
+    use tpmddn_proto::simulator::{Listener, SessionLimits, SimulatorSessions};
+    let engine = Arc::new(SimulatorEngine::new(
+        tpmddn_simulator::Catalogue::embedded(),
+        args.max_sessions,
+    ));
+    let limits = SessionLimits {
+        idle_timeout: args.session_idle_timeout,
+        max_per_caller: args.max_sessions_per_caller,
+    };
+    limits.validate()?;
+    let sessions = SimulatorSessions::new(engine, limits);
+    let names = [tpmddn_proto::SIMULATOR_SERVICE_NAME];
+    let agent = Routes::new(sessions.service(Listener::Agent));
+    let Some(trusted_listen) = &args.trusted_listen else {
+        return serve("simulator", &args.listen, &args.metrics, agent, &names).await;
+    };
+    let trusted = Routes::new(sessions.service(Listener::Trusted));
+    let no_metrics = MetricsArgs {
+        metrics_listen: None,
+    };
+    tokio::try_join!(
+        serve("simulator", &args.listen, &args.metrics, agent, &names),
+        serve(
+            "simulator trusted",
+            trusted_listen,
+            &no_metrics,
+            trusted,
+            &names
+        ),
+    )?;
+    Ok(())
 }
 
 /// `serve leaderboard` arguments.
@@ -367,19 +503,7 @@ pub fn run(command: ServeCommand) -> anyhow::Result<()> {
         .context("starting the async runtime")?;
     runtime.block_on(async move {
         match command {
-            ServeCommand::Simulator {
-                listen,
-                max_sessions,
-                metrics,
-            } => {
-                let engine = Arc::new(SimulatorEngine::new(
-                    tpmddn_simulator::Catalogue::embedded(),
-                    max_sessions,
-                ));
-                let routes = Routes::new(tpmddn_proto::simulator_service(engine));
-                let names = [tpmddn_proto::SIMULATOR_SERVICE_NAME];
-                serve("simulator", &listen, &metrics, routes, &names).await
-            }
+            ServeCommand::Simulator(args) => serve_simulator(args).await,
             ServeCommand::Planner {
                 listen,
                 mapping,
