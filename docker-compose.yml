@@ -33,10 +33,14 @@ services:
   simulator:
     build: *tpmddn-build
     image: tpmddn:${TPMDDN_TAG:-latest}
-    command: ["serve", "simulator", "--listen", "0.0.0.0:50051"]
+    # 50051 serves agents (no ground truth); 50057, the trusted listener, serves the evaluator
+    # (orchestrator, leaderboard) GetSceneInfo and GeodesicDistance too. Neither is published.
+    command: ["serve", "simulator", "--listen", "0.0.0.0:50051", "--trusted-listen", "0.0.0.0:50057"]
     environment:
       TPMDDN_LOG: info
       TPMDDN_MAX_SESSIONS: "1024"
+      TPMDDN_MAX_SESSIONS_PER_CALLER: "64"
+      TPMDDN_SESSION_IDLE_TIMEOUT: 10m
       TPMDDN_METRICS_LISTEN: 0.0.0.0:9090
     healthcheck:
       test: ["CMD", "tpmddn", "health", "--addr", "127.0.0.1:50051", "--service", "tpmddn.v1.Simulator"]
@@ -116,7 +120,7 @@ services:
       - --http-listen
       - 0.0.0.0:8080
       - --simulator
-      - http://simulator:50051
+      - http://simulator:50057
       - --mapping
       - http://mapping:50052
       - --decision
@@ -160,7 +164,7 @@ services:
       - --http-listen
       - 0.0.0.0:8081
       - --simulator
-      - http://simulator:50051
+      - http://simulator:50057
     environment:
       TPMDDN_LOG: info
       TPMDDN_DATABASE_URL: postgres://tpmddn:${POSTGRES_PASSWORD:-tpmddn}@postgres:5432/tpmddn

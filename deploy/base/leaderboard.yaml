@@ -58,7 +58,7 @@ spec:
             - --http-listen
             - 0.0.0.0:8081
             - --simulator
-            - http://simulator:50051
+            - http://simulator:50057
           ports:
             - name: grpc
               containerPort: 50056

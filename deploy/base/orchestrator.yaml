@@ -54,7 +54,7 @@ spec:
             - --http-listen
             - 0.0.0.0:8080
             - --simulator
-            - http://simulator:50051
+            - http://simulator:50057
             - --mapping
             - http://mapping:50052
             - --decision

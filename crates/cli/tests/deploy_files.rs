@@ -180,6 +180,22 @@ impl Container {
         listen.rsplit(':').next().unwrap().parse().unwrap()
     }
 
+    /// The port of `--trusted-listen` (the simulator's ground-truth listener), if any.
+    fn trusted_port(&self) -> Option<u16> {
+        self.flag("--trusted-listen")
+            .map(|l| l.rsplit(':').next().unwrap().parse().unwrap())
+    }
+
+    /// The `host:port` of each `http://NAME:PORT` argument naming a service.
+    fn upstream_addrs(&self) -> Vec<String> {
+        self.args
+            .iter()
+            .filter_map(|a| a.strip_prefix("http://"))
+            .filter(|a| a.split(':').next().is_some_and(|h| SERVICES.contains(&h)))
+            .map(str::to_string)
+            .collect()
+    }
+
     /// The services named by `http://NAME:PORT` arguments.
     fn upstreams(&self) -> Vec<String> {
         self.args
@@ -750,6 +766,96 @@ fn services_select_workloads_and_target_their_ports() {
     assert_eq!(fast, ["planner"], "fast tempo");
 }
 
+#[test]
+fn the_evaluators_call_the_simulators_trusted_listener_and_only_they_may() {
+    for containers in [compose_containers(), k8s_containers()] {
+        let sim = containers
+            .iter()
+            .find(|c| c.service == "simulator")
+            .expect("a simulator container");
+        let trusted = sim
+            .trusted_port()
+            .unwrap_or_else(|| panic!("{}: no --trusted-listen", sim.origin));
+        assert_ne!(trusted, sim.listen_port(), "{}", sim.origin);
+        let mut callers = BTreeSet::new();
+        for c in &containers {
+            let mut addrs = c.upstream_addrs();
+            if let Some(url) = c.env.get("TPMDDN_SIMULATOR_URL") {
+                addrs.push(url.trim_start_matches("http://").to_string());
+            }
+            for addr in addrs.iter().filter(|a| a.starts_with("simulator:")) {
+                assert_eq!(
+                    addr,
+                    &format!("simulator:{trusted}"),
+                    "{}: the evaluator reads ground truth: it calls the trusted listener",
+                    c.origin
+                );
+                callers.insert(c.service.as_str());
+            }
+        }
+        assert_eq!(
+            callers,
+            BTreeSet::from(["leaderboard", "orchestrator"]),
+            "{}",
+            sim.origin
+        );
+    }
+    // Kubernetes: the Service exposes the trusted port, and a NetworkPolicy admits only the
+    // evaluators' pods to it while the agent port and metrics stay open.
+    let base = base_docs();
+    let find = |k: &str, n: &str| {
+        base.iter()
+            .map(|(_, d)| d)
+            .find(|d| kind(d) == k && name(d) == n)
+            .unwrap_or_else(|| panic!("no {k} {n}"))
+    };
+    let deployment = find("Deployment", "simulator");
+    let (port_names, _) = container_ports(deployment);
+    assert!(port_names.contains("grpc-trusted"), "{port_names:?}");
+    let service = find("Service", "simulator");
+    assert!(
+        seq(service, &["spec", "ports"])
+            .iter()
+            .any(|p| text(p, &["targetPort"]).as_deref() == Some("grpc-trusted")),
+        "the simulator Service exposes grpc-trusted"
+    );
+    let policy = find("NetworkPolicy", "simulator");
+    assert!(selects(
+        at(policy, &["spec", "podSelector", "matchLabels"]).unwrap(),
+        &pod_labels(deployment)
+    ));
+    let mut open_ports = BTreeSet::new();
+    let mut trusted_from = BTreeSet::new();
+    for rule in seq(policy, &["spec", "ingress"]) {
+        let ports: BTreeSet<String> = seq(rule, &["ports"])
+            .iter()
+            .filter_map(|p| text(p, &["port"]))
+            .collect();
+        let from = seq(rule, &["from"]);
+        if from.is_empty() {
+            open_ports.extend(ports);
+        } else if ports.contains("grpc-trusted") {
+            for peer in from {
+                let app = text(
+                    peer,
+                    &["podSelector", "matchLabels", "app.kubernetes.io/name"],
+                )
+                .expect("a pod selector by app name");
+                trusted_from.insert(app);
+            }
+        }
+    }
+    assert!(
+        !open_ports.contains("grpc-trusted") && !open_ports.contains("50057"),
+        "the trusted port is open to everyone: {open_ports:?}"
+    );
+    assert!(open_ports.contains("grpc") && open_ports.contains("metrics"));
+    assert_eq!(
+        trusted_from,
+        BTreeSet::from(["leaderboard".to_string(), "orchestrator".to_string()])
+    );
+}
+
 /// The sorted names of a file's documents.
 fn docs_of(path: &Path) -> Vec<String> {
     let mut v: Vec<String> = docs(path).iter().map(name).collect();
@@ -877,6 +983,8 @@ struct Running {
     service: String,
     child: Child,
     addr: String,
+    /// The simulator's trusted listener, when it has one.
+    trusted: Option<String>,
     metrics: Option<String>,
     stderr: PathBuf,
 }
@@ -921,17 +1029,32 @@ impl Drop for Running {
 }
 
 /// Starts `c` as written, but on 127.0.0.1 port 0, over the SQLite bank `db_url`, calling the
-/// already started services `started` by their addresses.
+/// already started services by their addresses: `started` maps each `NAME:PORT` the files
+/// use (a service's `--listen` and `--trusted-listen` ports) to where it really listens.
 fn start(c: &Container, db_url: &str, started: &BTreeMap<String, String>, tmp: &Path) -> Running {
     let mut args = Vec::new();
     for (i, a) in c.args.iter().enumerate() {
         let prev = if i == 0 { "" } else { c.args[i - 1].as_str() };
         let a = match prev {
-            "--listen" | "--http-listen" | "--metrics-listen" => "127.0.0.1:0".to_string(),
+            "--listen" | "--http-listen" | "--metrics-listen" | "--trusted-listen" => {
+                "127.0.0.1:0".to_string()
+            }
             "--database-url" => db_url.to_string(),
-            _ => match a.strip_prefix("http://").and_then(|r| r.split_once(':')) {
-                Some((host, _)) if started.contains_key(host) => {
-                    format!("http://{}", started[host])
+            _ => match a.strip_prefix("http://") {
+                Some(name_port) if started.contains_key(name_port) => {
+                    format!("http://{}", started[name_port])
+                }
+                Some(name_port)
+                    if started
+                        .keys()
+                        .any(|k| k.split(':').next() == name_port.split(':').next()) =>
+                {
+                    panic!(
+                        "{}: calls {name_port}, a port that service does not listen on \
+                         (it listens on {:?})",
+                        c.origin,
+                        started.keys().collect::<Vec<_>>()
+                    )
                 }
                 _ => a.clone(),
             },
@@ -954,9 +1077,10 @@ fn start(c: &Container, db_url: &str, started: &BTreeMap<String, String>, tmp: &
     for (k, v) in &c.env {
         let v = match k.as_str() {
             "TPMDDN_DATABASE_URL" => db_url.to_string(),
-            "TPMDDN_LISTEN" | "TPMDDN_METRICS_LISTEN" | "TPMDDN_HTTP_LISTEN" => {
-                "127.0.0.1:0".to_string()
-            }
+            "TPMDDN_LISTEN"
+            | "TPMDDN_METRICS_LISTEN"
+            | "TPMDDN_HTTP_LISTEN"
+            | "TPMDDN_TRUSTED_LISTEN" => "127.0.0.1:0".to_string(),
             "TPMDDN_MODEL_DIR" | "TPMDDN_DATASET_DIR" => continue,
             _ => v.clone(),
         };
@@ -981,15 +1105,22 @@ fn start(c: &Container, db_url: &str, started: &BTreeMap<String, String>, tmp: &
         service: c.service.clone(),
         child,
         addr: String::new(),
+        trusted: None,
         metrics: None,
         stderr,
     };
     let wants_metrics =
         c.env.contains_key("TPMDDN_METRICS_LISTEN") || c.flag("--metrics-listen").is_some();
+    let wants_trusted =
+        c.env.contains_key("TPMDDN_TRUSTED_LISTEN") || c.flag("--trusted-listen").is_some();
     let grpc_prefix = format!("{} listening on ", c.service);
     let metrics_prefix = format!("{} metrics listening on ", c.service);
+    let trusted_prefix = format!("{} trusted listening on ", c.service);
     let deadline = Instant::now() + Duration::from_secs(90);
-    while running.addr.is_empty() || (wants_metrics && running.metrics.is_none()) {
+    while running.addr.is_empty()
+        || (wants_metrics && running.metrics.is_none())
+        || (wants_trusted && running.trusted.is_none())
+    {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left) {
             Ok(line) => {
@@ -997,6 +1128,8 @@ fn start(c: &Container, db_url: &str, started: &BTreeMap<String, String>, tmp: &
                     running.addr = a.trim().to_string();
                 } else if let Some(a) = line.strip_prefix(&metrics_prefix) {
                     running.metrics = Some(a.trim().to_string());
+                } else if let Some(a) = line.strip_prefix(&trusted_prefix) {
+                    running.trusted = Some(a.trim().to_string());
                 }
             }
             Err(_) => panic!(
@@ -1120,7 +1253,10 @@ fn run_all(containers: &[Container]) {
             "{}: serving on {} (metrics {:?})",
             c.origin, r.addr, r.metrics
         );
-        started.insert(c.service.clone(), r.addr.clone());
+        started.insert(format!("{}:{}", c.service, c.listen_port()), r.addr.clone());
+        if let (Some(port), Some(addr)) = (c.trusted_port(), &r.trusted) {
+            started.insert(format!("{}:{port}", c.service), addr.clone());
+        }
         running.push(r);
     }
     assert!(
