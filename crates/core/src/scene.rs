@@ -252,12 +252,10 @@ impl SessionSpec {
     pub fn validate(&self) -> Result<(), crate::CoreError> {
         self.scene.validate()?;
         self.agent.validate()?;
-        if let Some(pose) = &self.start_pose {
-            if !pose.is_finite() {
-                return Err(crate::CoreError::invalid_argument(
-                    "start_pose: every field must be finite",
-                ));
-            }
+        if self.start_pose.as_ref().is_some_and(|p| !p.is_finite()) {
+            return Err(crate::CoreError::invalid_argument(
+                "start_pose: every field must be finite",
+            ));
         }
         Ok(())
     }

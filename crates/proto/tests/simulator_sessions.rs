@@ -348,10 +348,7 @@ async fn an_idle_session_expires_and_is_closed_in_the_simulator() {
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    assert_eq!(
-        tiny.closed.lock().unwrap().as_slice(),
-        [a.session_id.clone()]
-    );
+    assert_eq!(*tiny.closed.lock().unwrap(), vec![a.session_id.clone()]);
     assert_eq!(sessions.open_sessions(), 0);
     let e = alice.step(&a.session_id, Action::Done).await.unwrap_err();
     assert_eq!(e.kind, ErrorKind::NotFound);
