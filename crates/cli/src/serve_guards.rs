@@ -4,7 +4,9 @@
 
 use anyhow::Context;
 use clap::Args;
-use tpmddn_proto::serving::{ServeSettings, Shutdown, TokenRate, parse_duration};
+use std::time::Duration;
+
+use tpmddn_proto::serving::{ServeSettings, Shutdown, TokenRate};
 
 /// Limits of every server of `tpmddn serve` (gRPC, REST and metrics).
 #[derive(Debug, Clone, Args)]
@@ -15,18 +17,20 @@ pub struct GuardArgs {
         long,
         global = true,
         env = "TPMDDN_REQUEST_TIMEOUT",
-        default_value = "60s"
+        default_value = "60s",
+        value_parser = crate::serve_cmd::parse_duration
     )]
-    request_timeout: String,
+    request_timeout: Duration,
     /// Longest an HTTP client may take to send a request's headers; also how long an idle
     /// keep-alive connection is kept.
     #[arg(
         long,
         global = true,
         env = "TPMDDN_HEADER_READ_TIMEOUT",
-        default_value = "10s"
+        default_value = "10s",
+        value_parser = crate::serve_cmd::parse_duration
     )]
-    header_read_timeout: String,
+    header_read_timeout: Duration,
     /// Most connections each listener holds open; more are closed when accepted.
     #[arg(
         long,
@@ -71,17 +75,16 @@ pub struct GuardArgs {
         long,
         global = true,
         env = "TPMDDN_SHUTDOWN_GRACE",
-        default_value = "30s"
+        default_value = "30s",
+        value_parser = crate::serve_cmd::parse_duration
     )]
-    shutdown_grace: String,
+    shutdown_grace: Duration,
 }
 
 impl GuardArgs {
     /// The settings of a server whose requests are at most `default_request_bytes` unless
     /// `--max-request-bytes` says otherwise; out-of-range values are errors naming the flag.
     pub fn settings(&self, default_request_bytes: usize) -> anyhow::Result<ServeSettings> {
-        let duration =
-            |flag: &str, text: &str| parse_duration(text).with_context(|| format!("--{flag}"));
         let token_rate = if self.token_rate == 0.0 {
             None
         } else {
@@ -91,13 +94,13 @@ impl GuardArgs {
             })
         };
         let settings = ServeSettings {
-            request_timeout: duration("request-timeout", &self.request_timeout)?,
-            header_read_timeout: duration("header-read-timeout", &self.header_read_timeout)?,
+            request_timeout: self.request_timeout,
+            header_read_timeout: self.header_read_timeout,
             max_connections: self.max_connections,
             max_in_flight: self.max_in_flight,
             max_request_bytes: self.max_request_bytes.unwrap_or(default_request_bytes),
             token_rate,
-            shutdown_grace: duration("shutdown-grace", &self.shutdown_grace)?,
+            shutdown_grace: self.shutdown_grace,
         };
         settings.validate().context("the serve limits")?;
         Ok(settings)

@@ -25,14 +25,16 @@ use tpmddn_core::limits::{
 
 use crate::v1 as pb;
 
-/// Most frames (or detector images) in one request (a panorama of 36 views).
-pub const MAX_FRAMES: usize = 36;
+/// Most frames (or detector images) in one request: the most views of a panorama.
+pub const MAX_FRAMES: usize = tpmddn_core::scene::MAX_PANORAMA_VIEWS as usize;
 
-/// Largest frame, pixels (2048 × 2048).
-pub const MAX_FRAME_PIXELS: u64 = 2048 * 2048;
+/// Largest frame, pixels: the simulator's ([`tpmddn_core::scene::MAX_FRAME_PIXELS`],
+/// 1024 × 1024).
+pub const MAX_FRAME_PIXELS: u64 = tpmddn_core::scene::MAX_FRAME_PIXELS;
 
-/// Most pixels of all the frames of one request together (36 views of 640 × 480).
-pub const MAX_REQUEST_PIXELS: u64 = 36 * 640 * 480;
+/// Most pixels of all the frames of one request together: a panorama's
+/// ([`tpmddn_core::scene::MAX_PANORAMA_PIXELS`], 12 views of 640 × 480).
+pub const MAX_REQUEST_PIXELS: u64 = tpmddn_core::scene::MAX_PANORAMA_PIXELS;
 
 /// Most subtasks of an instruction.
 pub const MAX_SUBTASKS: usize = 64;
@@ -221,16 +223,17 @@ mod tests {
     #[test]
     fn frames_are_bounded_by_count_size_and_total_before_decoding() {
         assert!(check_frames("frames", &vec![frame(300, 300); 12]).is_ok());
-        let e = check_frames("frames", &vec![frame(1, 1); 37]).unwrap_err();
-        assert_eq!(e.message, "frames: at most 36 items, got 37");
-        let e = check_frames("frames", &[frame(300, 300), frame(4096, 4096)]).unwrap_err();
+        assert!(check_frames("frames", &vec![frame(640, 480); 12]).is_ok());
+        let e = check_frames("frames", &vec![frame(1, 1); 361]).unwrap_err();
+        assert_eq!(e.message, "frames: at most 360 items, got 361");
+        let e = check_frames("frames", &[frame(300, 300), frame(2048, 2048)]).unwrap_err();
         assert_eq!(
             e.message,
-            "frames[1]: a 4096x4096 frame has more than 4194304 pixels"
+            "frames[1]: a 2048x2048 frame has more than 1048576 pixels"
         );
-        let e = check_frames("frames", &vec![frame(2048, 2048); 3]).unwrap_err();
+        let e = check_frames("frames", &vec![frame(1024, 1024); 4]).unwrap_err();
         assert!(
-            e.message.starts_with("frames: 12582912 pixels in all"),
+            e.message.starts_with("frames: 4194304 pixels in all"),
             "{}",
             e.message
         );

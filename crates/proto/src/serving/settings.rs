@@ -112,30 +112,42 @@ impl ServeSettings {
     }
 }
 
-/// Parses a duration: a number with a unit (`250ms`, `30s`, `10m`, `2h`), or a bare number of
-/// seconds (`1.5`). Negative, non-finite or unit-less garbage is `InvalidArgument`.
+/// Parses a duration: numbers with units (`250ms`, `30s`, `10m`, `2h`, `1h30m`, `1.5m`), or a
+/// bare number of seconds (`600`, `1.5`). Negative, non-finite or unit-less garbage is
+/// `InvalidArgument`.
 pub fn parse_duration(text: &str) -> Result<Duration, CoreError> {
     let t = text.trim();
-    let split = t
-        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
-        .unwrap_or(t.len());
-    let (number, unit) = t.split_at(split);
-    let scale = match unit.trim() {
-        "" | "s" => 1.0,
-        "ms" => 1e-3,
-        "m" | "min" => 60.0,
-        "h" => 3600.0,
-        other => {
-            return Err(CoreError::invalid_argument(format!(
-                "duration {text:?}: unknown unit {other:?} (ms, s, m, h)"
-            )));
-        }
+    let bad = || {
+        CoreError::invalid_argument(format!(
+            "{text:?} is not a duration like 10m, 30s, 1h30m, 250ms or 600"
+        ))
     };
-    let value: f64 = number
-        .parse()
-        .map_err(|_| CoreError::invalid_argument(format!("duration {text:?}: not a number")))?;
-    Duration::try_from_secs_f64(value * scale)
-        .map_err(|_| CoreError::invalid_argument(format!("duration {text:?} is out of range")))
+    if let Ok(seconds) = t.parse::<f64>() {
+        return Duration::try_from_secs_f64(seconds).map_err(|_| bad());
+    }
+    let mut total = Duration::ZERO;
+    let mut rest = t;
+    while !rest.is_empty() {
+        let number_len = rest
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .ok_or_else(bad)?;
+        let value: f64 = rest[..number_len].parse().map_err(|_| bad())?;
+        rest = &rest[number_len..];
+        let unit_len = rest
+            .find(|c: char| c.is_ascii_digit() || c == '.')
+            .unwrap_or(rest.len());
+        let scale = match &rest[..unit_len] {
+            "ms" => 1e-3,
+            "s" => 1.0,
+            "m" => 60.0,
+            "h" => 3600.0,
+            _ => return Err(bad()),
+        };
+        let part = Duration::try_from_secs_f64(value * scale).map_err(|_| bad())?;
+        total = total.checked_add(part).ok_or_else(bad)?;
+        rest = &rest[unit_len..];
+    }
+    Ok(total)
 }
 
 #[cfg(test)]
@@ -149,7 +161,19 @@ mod tests {
         assert_eq!(parse_duration("10m").unwrap(), Duration::from_secs(600));
         assert_eq!(parse_duration("2h").unwrap(), Duration::from_secs(7200));
         assert_eq!(parse_duration("1.5").unwrap(), Duration::from_millis(1500));
-        for bad in ["", "ten", "5 parsecs", "-3s", "1e400"] {
+        assert_eq!(parse_duration("1h30m").unwrap(), Duration::from_secs(5400));
+        assert_eq!(parse_duration("1.5m").unwrap(), Duration::from_secs(90));
+        assert_eq!(parse_duration("600").unwrap(), Duration::from_secs(600));
+        for bad in [
+            "",
+            "ten",
+            "5 parsecs",
+            "-3s",
+            "1e400",
+            "m",
+            "10 minutes",
+            "5d",
+        ] {
             assert!(parse_duration(bad).is_err(), "{bad:?} parsed");
         }
     }
