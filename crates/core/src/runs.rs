@@ -6,6 +6,10 @@
 //! that an episode result is keyed by `(run_id, episode_id, repeat)` (a repeated put replaces,
 //! never duplicates), and that every write is one transaction. Times are milliseconds since
 //! the Unix epoch.
+//!
+//! A run records who submitted it ([`NewRun::submitter`], an opaque key: never a credential)
+//! so that a restarted scheduler gives it back its place among its submitter's runs, and how
+//! many of its stored episode results are failures ([`RunRow::episodes_failed`]).
 
 use std::fmt;
 use std::str::FromStr;
@@ -18,8 +22,15 @@ use crate::CoreError;
 /// Default page size of [`RunStore::list_runs`].
 pub const DEFAULT_RUN_PAGE_SIZE: u32 = 50;
 
-/// Largest page size of [`RunStore::list_runs`] (larger requests are clamped).
-pub const MAX_RUN_PAGE_SIZE: u32 = 500;
+/// Largest page size of [`RunStore::list_runs`] (larger requests are clamped by the store;
+/// the episodes API refuses them first): [`crate::limits::MAX_PAGE_SIZE`].
+pub const MAX_RUN_PAGE_SIZE: u32 = crate::limits::MAX_PAGE_SIZE;
+
+/// Most stored JSON (spec, request, work list and summary, bytes) one page of
+/// [`RunStore::list_runs`] carries: a page ends early, before the run that would pass it (but
+/// always holds at least one run), so a listing of runs with large requests (house JSON) stays
+/// bounded whatever its page size.
+pub const MAX_RUN_PAGE_BYTES: u64 = 8 * 1024 * 1024;
 
 /// A run's lifecycle state (serialised as its [`RunState::as_str`] name).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -29,9 +40,12 @@ pub enum RunState {
     Queued,
     /// Episodes are running.
     Running,
-    /// Every episode ended.
+    /// Every episode ran and none failed.
     Succeeded,
-    /// The run could not go on.
+    /// Every episode ended, some of them failed (error records), no more than the failure
+    /// threshold allows.
+    Degraded,
+    /// The run could not go on, or more of its episodes failed than the threshold allows.
     Failed,
     /// Cancelled by a caller.
     Cancelled,
@@ -39,10 +53,11 @@ pub enum RunState {
 
 impl RunState {
     /// Every state, in lifecycle order.
-    pub const ALL: [RunState; 5] = [
+    pub const ALL: [RunState; 6] = [
         RunState::Queued,
         RunState::Running,
         RunState::Succeeded,
+        RunState::Degraded,
         RunState::Failed,
         RunState::Cancelled,
     ];
@@ -53,16 +68,17 @@ impl RunState {
             RunState::Queued => "queued",
             RunState::Running => "running",
             RunState::Succeeded => "succeeded",
+            RunState::Degraded => "degraded",
             RunState::Failed => "failed",
             RunState::Cancelled => "cancelled",
         }
     }
 
-    /// Whether the run has ended (succeeded, failed or cancelled).
+    /// Whether the run has ended (succeeded, degraded, failed or cancelled).
     pub const fn is_terminal(self) -> bool {
         matches!(
             self,
-            RunState::Succeeded | RunState::Failed | RunState::Cancelled
+            RunState::Succeeded | RunState::Degraded | RunState::Failed | RunState::Cancelled
         )
     }
 }
@@ -84,7 +100,8 @@ impl FromStr for RunState {
             .find(|st| st.as_str().eq_ignore_ascii_case(s.trim()))
             .ok_or_else(|| {
                 CoreError::invalid_argument(format!(
-                    "unknown run state {s:?}: expected queued, running, succeeded, failed or cancelled"
+                    "unknown run state {s:?}: expected queued, running, succeeded, degraded, failed or \
+                     cancelled"
                 ))
             })
     }
@@ -93,10 +110,14 @@ impl FromStr for RunState {
 /// A run to create.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NewRun {
-    /// The run's id (unique; 1 to 200 bytes).
+    /// The run's id (unique; 1 to [`crate::limits::MAX_ID_BYTES`] bytes).
     pub run_id: String,
-    /// Idempotency key; empty: none. A second run with the same non-empty key is not created.
+    /// Idempotency key (at most [`crate::limits::MAX_ID_BYTES`] bytes); empty: none. A second
+    /// run with the same non-empty key is not created.
     pub request_id: String,
+    /// Who submitted it, as the scheduler keys submitters (a hash of a token, a peer address,
+    /// `anonymous`; at most [`crate::limits::MAX_LABEL_BYTES`] bytes).
+    pub submitter: String,
     /// A label for listings.
     pub label: String,
     /// The run's spec, JSON (what the executor runs).
@@ -118,6 +139,9 @@ pub struct RunRow {
     pub request_id: String,
     /// Its state.
     pub state: RunState,
+    /// Who submitted it (see [`NewRun::submitter`]); empty for runs stored before submitters
+    /// were kept.
+    pub submitter: String,
     /// A label for listings.
     pub label: String,
     /// The run's spec, JSON.
@@ -130,6 +154,8 @@ pub struct RunRow {
     pub episodes_total: u32,
     /// Episode results stored.
     pub episodes_done: u32,
+    /// Of those, results stored as failed ([`EpisodeResultRow::failed`]).
+    pub episodes_failed: u32,
     /// Aggregate measures over the stored results, JSON; empty: none yet.
     pub summary_json: String,
     /// Why it failed (state failed): the error's kind and message.
@@ -164,6 +190,9 @@ pub struct EpisodeResultRow {
     pub ordinal: u32,
     /// The result, JSON.
     pub result_json: String,
+    /// Whether the episode failed (could not be run, or an error ended it): counted in
+    /// [`RunRow::episodes_failed`].
+    pub failed: bool,
     /// When it was stored, ms since the epoch (set by the store).
     pub finished_ms: i64,
 }
@@ -191,8 +220,10 @@ pub trait RunStore: Send + Sync {
     async fn set_run_summary(&self, run_id: &str, summary_json: &str) -> Result<(), CoreError>;
 
     /// Runs newest first, only those in `states` (empty: all), at most `page_size` (0: the
-    /// default, [`DEFAULT_RUN_PAGE_SIZE`]), after `page_token` (a previous page's
-    /// `next_page_token`; empty: the first page). A malformed token is `InvalidArgument`.
+    /// default, [`DEFAULT_RUN_PAGE_SIZE`]; more than [`MAX_RUN_PAGE_SIZE`]: that) and, past
+    /// the first run, at most [`MAX_RUN_PAGE_BYTES`] of stored JSON, after `page_token` (a
+    /// previous page's `next_page_token`; empty: the first page). A malformed token is
+    /// `InvalidArgument`.
     async fn list_runs(
         &self,
         states: &[RunState],
@@ -203,8 +234,12 @@ pub trait RunStore: Send + Sync {
     /// The run `run_id`.
     async fn get_run(&self, run_id: &str) -> Result<RunRow, CoreError>;
 
+    /// The run created with idempotency key `request_id` (non-empty), if any.
+    async fn run_by_request_id(&self, request_id: &str) -> Result<Option<RunRow>, CoreError>;
+
     /// Stores an episode result (replacing one with the same run, episode and repeat) and
-    /// returns the run's number of stored results afterwards.
+    /// returns the run's number of stored results afterwards (`episodes_done`; its
+    /// `episodes_failed` is updated likewise).
     async fn put_episode_result(&self, result: EpisodeResultRow) -> Result<u32, CoreError>;
 
     /// The run's episode results in run order (by ordinal).
@@ -230,6 +265,9 @@ mod tests {
         }
         assert!("done".parse::<RunState>().is_err());
         assert!(RunState::Cancelled.is_terminal());
+        assert!(RunState::Degraded.is_terminal());
+        assert_eq!("DEGRADED".parse::<RunState>().unwrap(), RunState::Degraded);
         assert!(!RunState::Running.is_terminal());
+        assert!(!RunState::Queued.is_terminal());
     }
 }

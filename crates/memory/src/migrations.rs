@@ -45,6 +45,11 @@ pub const SQLITE: &[Embedded] = &[
         "error kinds",
         include_str!("../../../migrations/sqlite/0004_error_kinds.sql"),
     ),
+    (
+        5,
+        "run fairness",
+        include_str!("../../../migrations/sqlite/0005_run_fairness.sql"),
+    ),
 ];
 
 /// Postgres migrations, by version.
@@ -68,6 +73,11 @@ pub const POSTGRES: &[Embedded] = &[
         4,
         "error kinds",
         include_str!("../../../migrations/postgres/0004_error_kinds.sql"),
+    ),
+    (
+        5,
+        "run fairness",
+        include_str!("../../../migrations/postgres/0005_run_fairness.sql"),
     ),
 ];
 

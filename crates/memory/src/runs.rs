@@ -1,5 +1,5 @@
 //! [`RunStore`] over the same SQL database as the memory banks (tables `runs` and
-//! `run_episodes`, migration 2). Same SQL text on both dialects; every write is one
+//! `run_episodes`, migrations 2, 4 and 5). Same SQL text on both dialects; every write is one
 //! transaction, and writes about a run start by touching its `runs` row (the write lock first,
 //! as in the memory banks).
 
@@ -7,24 +7,26 @@ use async_trait::async_trait;
 use sqlx::any::AnyRow;
 use sqlx::{FromRow, Row};
 use tpmddn_core::CoreError;
+use tpmddn_core::limits::{MAX_ID_BYTES, MAX_LABEL_BYTES};
 use tpmddn_core::runs::{
-    DEFAULT_RUN_PAGE_SIZE, EpisodeResultRow, MAX_RUN_PAGE_SIZE, NewRun, RunPage, RunRow, RunState,
-    RunStore,
+    DEFAULT_RUN_PAGE_SIZE, EpisodeResultRow, MAX_RUN_PAGE_BYTES, MAX_RUN_PAGE_SIZE, NewRun,
+    RunPage, RunRow, RunState, RunStore,
 };
 
 use crate::{SqlMemoryBank, corrupt, db, get_u32, now_ms};
 
-/// Longest run id, episode id or request id accepted, bytes.
-const MAX_ID_BYTES: usize = 200;
+const RUN_COLUMNS: &str = "seq, run_id, request_id, state, submitter, label, spec_json, \
+     request_json, episodes_json, episodes_total, episodes_done, episodes_failed, summary_json, \
+     error, error_kind, created_ms, started_ms, finished_ms";
 
-const RUN_COLUMNS: &str = "seq, run_id, request_id, state, label, spec_json, request_json, \
-     episodes_json, episodes_total, episodes_done, summary_json, error, error_kind, created_ms, \
-     started_ms, finished_ms";
+const RESULT_COLUMNS: &str =
+    "run_id, episode_id, repeat_index, ordinal, result_json, failed, finished_ms";
 
-const RESULT_COLUMNS: &str = "run_id, episode_id, repeat_index, ordinal, result_json, finished_ms";
+/// The stored JSON of a run, bytes (characters on SQLite), the measure of a page's size.
+const RUN_BYTES: &str = "LENGTH(spec_json) + LENGTH(request_json) + LENGTH(episodes_json) + \
+     LENGTH(summary_json) + LENGTH(label)";
 
 struct RunRowSql {
-    seq: i64,
     row: RunRow,
 }
 
@@ -36,17 +38,18 @@ impl<'r> FromRow<'r, AnyRow> for RunRowSql {
             .map_err(|e: CoreError| sqlx::Error::Decode(e.message.into()))?;
         let request_id: Option<String> = row.try_get("request_id")?;
         Ok(RunRowSql {
-            seq: row.try_get("seq")?,
             row: RunRow {
                 run_id: row.try_get("run_id")?,
                 request_id: request_id.unwrap_or_default(),
                 state,
+                submitter: row.try_get("submitter")?,
                 label: row.try_get("label")?,
                 spec_json: row.try_get("spec_json")?,
                 request_json: row.try_get("request_json")?,
                 episodes_json: row.try_get("episodes_json")?,
                 episodes_total: get_u32(row, "episodes_total")?,
                 episodes_done: get_u32(row, "episodes_done")?,
+                episodes_failed: get_u32(row, "episodes_failed")?,
                 summary_json: row.try_get("summary_json")?,
                 error: crate::stored_error(row)?,
                 created_ms: row.try_get("created_ms")?,
@@ -67,15 +70,17 @@ impl<'r> FromRow<'r, AnyRow> for ResultRowSql {
             repeat: get_u32(row, "repeat_index")?,
             ordinal: get_u32(row, "ordinal")?,
             result_json: row.try_get("result_json")?,
+            failed: row.try_get::<i64, _>("failed")? != 0,
             finished_ms: row.try_get("finished_ms")?,
         }))
     }
 }
 
+/// Checks a run or episode id named `what` (`run_id`): 1 to [`MAX_ID_BYTES`] bytes.
 fn check_id(what: &str, id: &str) -> Result<(), CoreError> {
     if id.is_empty() || id.len() > MAX_ID_BYTES {
         return Err(CoreError::invalid_argument(format!(
-            "{what} must be 1 to {MAX_ID_BYTES} bytes, got {}",
+            "{what}: 1 to {MAX_ID_BYTES} bytes, got {}",
             id.len()
         )));
     }
@@ -111,20 +116,16 @@ impl SqlMemoryBank {
 #[async_trait]
 impl RunStore for SqlMemoryBank {
     async fn create_run(&self, run: NewRun) -> Result<(RunRow, bool), CoreError> {
-        check_id("run id", &run.run_id)?;
-        if run.request_id.len() > MAX_ID_BYTES {
-            return Err(CoreError::invalid_argument(format!(
-                "request_id must be at most {MAX_ID_BYTES} bytes, got {}",
-                run.request_id.len()
-            )));
-        }
+        check_id("run_id", &run.run_id)?;
+        tpmddn_core::limits::check_len("request_id", &run.request_id, MAX_ID_BYTES)?;
+        tpmddn_core::limits::check_len("submitter", &run.submitter, MAX_LABEL_BYTES)?;
         let total = i64::from(run.episodes_total);
         let request_id = (!run.request_id.is_empty()).then_some(run.request_id.as_str());
         let created_ms = now_ms();
         let done = sqlx::query(
             "INSERT INTO runs (run_id, request_id, state, label, spec_json, request_json, \
-             episodes_json, episodes_total, created_ms) \
-             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8) ON CONFLICT DO NOTHING",
+             episodes_json, episodes_total, created_ms, submitter) \
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9) ON CONFLICT DO NOTHING",
         )
         .bind(&run.run_id)
         .bind(request_id)
@@ -134,6 +135,7 @@ impl RunStore for SqlMemoryBank {
         .bind(&run.episodes_json)
         .bind(total)
         .bind(created_ms)
+        .bind(&run.submitter)
         .execute(&self.pool)
         .await
         .map_err(db("creating the run"))?;
@@ -162,7 +164,7 @@ impl RunStore for SqlMemoryBank {
         error: Option<&CoreError>,
         from: &[RunState],
     ) -> Result<(RunRow, bool), CoreError> {
-        check_id("run id", run_id)?;
+        check_id("run_id", run_id)?;
         let now = now_ms();
         let started = (state == RunState::Running).then_some(now);
         let finished = state.is_terminal().then_some(now);
@@ -196,7 +198,7 @@ impl RunStore for SqlMemoryBank {
     }
 
     async fn set_run_summary(&self, run_id: &str, summary_json: &str) -> Result<(), CoreError> {
-        check_id("run id", run_id)?;
+        check_id("run_id", run_id)?;
         let done = sqlx::query("UPDATE runs SET summary_json = $2 WHERE run_id = $1")
             .bind(run_id)
             .bind(summary_json)
@@ -235,23 +237,53 @@ impl RunStore for SqlMemoryBank {
         } else {
             format!(" AND state IN ({})", placeholders(3, states.len()))
         };
-        let mut query = sqlx::query_as::<_, RunRowSql>(sqlx::AssertSqlSafe(format!(
-            "SELECT {RUN_COLUMNS} FROM runs WHERE seq < $1{filter} ORDER BY seq DESC LIMIT $2"
+        // First the candidates' sizes only (never their JSON): the page ends at `size` runs or
+        // before the run that would take it past MAX_RUN_PAGE_BYTES, whichever comes first.
+        let mut sizes = sqlx::query_as::<_, (i64, i64)>(sqlx::AssertSqlSafe(format!(
+            "SELECT seq, {RUN_BYTES} FROM runs WHERE seq < $1{filter} ORDER BY seq DESC LIMIT $2"
         )))
         .bind(before)
         .bind(i64::from(size) + 1);
         for s in states {
-            query = query.bind(s.as_str());
+            sizes = sizes.bind(s.as_str());
         }
-        let mut rows = query
+        let sizes = sizes
             .fetch_all(&self.pool)
             .await
             .map_err(db("listing runs"))?;
-        let more = rows.len() > size as usize;
-        rows.truncate(size as usize);
-        let next_page_token = match (more, rows.last()) {
-            (true, Some(last)) => last.seq.to_string(),
-            _ => String::new(),
+        let mut taken = 0usize;
+        let mut bytes: u64 = 0;
+        for &(_, len) in sizes.iter().take(size as usize) {
+            bytes = bytes.saturating_add(u64::try_from(len).unwrap_or(0));
+            if taken > 0 && bytes > MAX_RUN_PAGE_BYTES {
+                break;
+            }
+            taken += 1;
+        }
+        let Some(&(oldest, _)) = sizes[..taken].last() else {
+            return Ok(RunPage {
+                runs: Vec::new(),
+                next_page_token: String::new(),
+            });
+        };
+        let more = sizes.len() > taken;
+        let mut query = sqlx::query_as::<_, RunRowSql>(sqlx::AssertSqlSafe(format!(
+            "SELECT {RUN_COLUMNS} FROM runs WHERE seq < $1 AND seq >= $2{filter} \
+             ORDER BY seq DESC"
+        )))
+        .bind(before)
+        .bind(oldest);
+        for s in states {
+            query = query.bind(s.as_str());
+        }
+        let rows = query
+            .fetch_all(&self.pool)
+            .await
+            .map_err(db("listing runs"))?;
+        let next_page_token = if more {
+            oldest.to_string()
+        } else {
+            String::new()
         };
         Ok(RunPage {
             runs: rows.into_iter().map(|r| r.row).collect(),
@@ -260,15 +292,20 @@ impl RunStore for SqlMemoryBank {
     }
 
     async fn get_run(&self, run_id: &str) -> Result<RunRow, CoreError> {
-        check_id("run id", run_id)?;
+        check_id("run_id", run_id)?;
         self.run_by("run_id", run_id)
             .await?
             .ok_or_else(|| no_run(run_id))
     }
 
+    async fn run_by_request_id(&self, request_id: &str) -> Result<Option<RunRow>, CoreError> {
+        check_id("request_id", request_id)?;
+        self.run_by("request_id", request_id).await
+    }
+
     async fn put_episode_result(&self, result: EpisodeResultRow) -> Result<u32, CoreError> {
-        check_id("run id", &result.run_id)?;
-        check_id("episode id", &result.episode_id)?;
+        check_id("run_id", &result.run_id)?;
+        check_id("episode_id", &result.episode_id)?;
         let mut tx = self
             .pool
             .begin()
@@ -285,10 +322,10 @@ impl RunStore for SqlMemoryBank {
         }
         sqlx::query(
             "INSERT INTO run_episodes (run_id, episode_id, repeat_index, ordinal, result_json, \
-             finished_ms) VALUES ($1, $2, $3, $4, $5, $6) \
+             finished_ms, failed) VALUES ($1, $2, $3, $4, $5, $6, $7) \
              ON CONFLICT (run_id, episode_id, repeat_index) DO UPDATE SET \
              ordinal = excluded.ordinal, result_json = excluded.result_json, \
-             finished_ms = excluded.finished_ms",
+             finished_ms = excluded.finished_ms, failed = excluded.failed",
         )
         .bind(&result.run_id)
         .bind(&result.episode_id)
@@ -296,13 +333,15 @@ impl RunStore for SqlMemoryBank {
         .bind(i64::from(result.ordinal))
         .bind(&result.result_json)
         .bind(now_ms())
+        .bind(i64::from(result.failed))
         .execute(&mut *tx)
         .await
         .map_err(db("writing the episode result"))?;
         let (done,): (i64,) = sqlx::query_as(
             "UPDATE runs SET episodes_done = \
-             (SELECT COUNT(*) FROM run_episodes WHERE run_id = $1) WHERE run_id = $1 \
-             RETURNING episodes_done",
+             (SELECT COUNT(*) FROM run_episodes WHERE run_id = $1), episodes_failed = \
+             (SELECT COUNT(*) FROM run_episodes WHERE run_id = $1 AND failed = 1) \
+             WHERE run_id = $1 RETURNING episodes_done",
         )
         .bind(&result.run_id)
         .fetch_one(&mut *tx)
@@ -332,7 +371,7 @@ impl RunStore for SqlMemoryBank {
         repeat: u32,
     ) -> Result<EpisodeResultRow, CoreError> {
         self.get_run(run_id).await?;
-        check_id("episode id", episode_id)?;
+        check_id("episode_id", episode_id)?;
         let row: Option<ResultRowSql> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
             "SELECT {RESULT_COLUMNS} FROM run_episodes \
              WHERE run_id = $1 AND episode_id = $2 AND repeat_index = $3"

@@ -566,9 +566,18 @@ impl RunExecutor for Executor {
         check_settings(spec)?;
         if !spec.segmenter.is_empty() && !self.segmenters.contains(&spec.segmenter) {
             return Err(CoreError::invalid_argument(format!(
-                "unknown segmenter {:?}; known: {}",
+                "agent.segmenter: unknown segmenter {:?}; known: {}",
                 spec.segmenter,
                 self.segmenters.join(", ")
+            )));
+        }
+        if !spec.reasoner_backend.is_empty()
+            && !self.reasoner_backends.contains(&spec.reasoner_backend)
+        {
+            return Err(CoreError::invalid_argument(format!(
+                "agent.reasoner.backend: unknown backend {:?}; known: {}",
+                spec.reasoner_backend,
+                self.reasoner_backends.join(", ")
             )));
         }
         match &spec.selection {

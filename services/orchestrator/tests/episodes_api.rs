@@ -1,372 +1,25 @@
 //! The episodes API end to end: real gRPC and REST servers on 127.0.0.1:0 over a
 //! [`RunManager`] on a real SQLite file, driving a deterministic test double of the
-//! [`RunExecutor`] port (defined here; it stands in for the agents, which have their own
-//! tests).
+//! `RunExecutor` port (`run_double`; it stands in for the agents, which have their own tests).
+
+mod run_double;
 
 use std::collections::HashMap;
-use std::net::SocketAddr;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::AtomicUsize;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use async_trait::async_trait;
-use tokio::sync::mpsc::UnboundedSender;
-use tpmddn_api::spawn_api_on_loopback;
-use tpmddn_bench::record::{EpisodeRecord, StopReason, SubtaskResult};
-use tpmddn_core::decision::{ReasonerUsage, Subtask};
-use tpmddn_core::runs::RunStore;
-use tpmddn_core::{Action, ActionFeedback, AgentPose, CoreError};
-use tpmddn_memory::SqlMemoryBank;
-use tpmddn_orchestrator::api::RunManager;
-use tpmddn_orchestrator::api::grpc::episodes_router;
-use tpmddn_orchestrator::api::model::{AgentSpecBody, DatasetSelection, RunEventKind, SubmitRun};
-use tpmddn_orchestrator::api::rest::rest_router;
-use tpmddn_orchestrator::executor::{
-    Capabilities, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption, RunExecutor, RunSpec,
-    StatusJudgement, StepRecord, Tempo, TopDownPicture,
+use run_double::{
+    TestDoubleExecutor, dataset_request, grpc_client, http, random_run, rest_body, servers,
+    store_at, test_settings, wait_terminal,
 };
+use tpmddn_core::runs::{RunState, RunStore};
+use tpmddn_memory::SqlMemoryBank;
+use tpmddn_orchestrator::api::model::RunEventKind;
+use tpmddn_orchestrator::api::{RunManager, Submitter};
 use tpmddn_proto::v1 as pb;
-use tpmddn_proto::v1::episodes_client::EpisodesClient;
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
-
-// ---------------------------------------------------------------------------------------------
-// The test double.
-
-/// A deterministic stand-in for the agents: split `test` has `episodes` episodes `ep-0`...;
-/// each episode takes 3 steps; even episodes succeed. It counts completed episode runs per
-/// (episode, repeat), can fail one episode always, delay each episode, or block forever after
-/// a number of completed episodes (to kill a manager mid-run).
-#[derive(Default)]
-struct TestDoubleExecutor {
-    episodes: usize,
-    delay_ms: u64,
-    fail_episode: Option<String>,
-    /// Block (forever) every episode once this many have completed.
-    block_after: Option<usize>,
-    completed: Arc<Mutex<HashMap<(String, u32), u32>>>,
-    attempts: Arc<Mutex<HashMap<String, u32>>>,
-    total_completed: Arc<AtomicUsize>,
-}
-
-impl TestDoubleExecutor {
-    fn new(episodes: usize) -> Self {
-        TestDoubleExecutor {
-            episodes,
-            ..Default::default()
-        }
-    }
-
-    fn record(spec: &RunSpec, episode_id: &str, repeat: u32, success: bool) -> EpisodeRecord {
-        EpisodeRecord {
-            episode_id: episode_id.to_string(),
-            repeat,
-            agent: spec.method.name().to_string(),
-            house_id: format!("house-{episode_id}"),
-            instruction: format!("instruction of {episode_id}"),
-            stop_reason: if success {
-                StopReason::AllDone
-            } else {
-                StopReason::MaxSteps
-            },
-            success,
-            steps: 3,
-            max_steps: spec.max_steps.unwrap_or(50),
-            panoramas: 0,
-            path_length_m: 0.5,
-            subtasks: vec![SubtaskResult {
-                index: 0,
-                text: "find a seat".into(),
-                demand_id: "seat".into(),
-                found: success,
-                found_step: success.then_some(3),
-                found_object: if success {
-                    "Sofa_1".into()
-                } else {
-                    String::new()
-                },
-                shortest_path_m: Some(0.5),
-                path_length_m: 0.5,
-                spl: if success { 1.0 } else { 0.0 },
-            }],
-            isr: if success { 1.0 } else { 0.0 },
-            ispl: if success { 1.0 } else { 0.0 },
-            wall_time_s: 0.01,
-            start_pose: AgentPose::new(1.0, 2.0, 90.0),
-            actions: vec![Action::MoveAhead, Action::MoveAhead, Action::Done],
-            error: None,
-            error_kind: None,
-        }
-    }
-}
-
-#[async_trait]
-impl RunExecutor for TestDoubleExecutor {
-    fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            methods: vec![NamedOption {
-                name: "random".into(),
-                description: "random actions".into(),
-            }],
-            reasoner_backends: vec!["embedded".into()],
-            segmenters: vec!["ground-truth".into()],
-        }
-    }
-
-    async fn resolve(&self, spec: &RunSpec) -> Result<Vec<String>, CoreError> {
-        match &spec.selection {
-            EpisodeSelection::Custom(_) => Ok(vec!["custom".into()]),
-            EpisodeSelection::Dataset {
-                split,
-                episode_ids,
-                limit,
-            } => {
-                if split != "test" {
-                    return Err(CoreError::invalid_argument(format!(
-                        "unknown split {split:?}"
-                    )));
-                }
-                let all: Vec<String> = (0..self.episodes).map(|i| format!("ep-{i}")).collect();
-                let mut out = if episode_ids.is_empty() {
-                    all
-                } else {
-                    for id in episode_ids {
-                        if !all.contains(id) {
-                            return Err(CoreError::not_found(format!("no episode {id:?}")));
-                        }
-                    }
-                    episode_ids.clone()
-                };
-                if *limit > 0 {
-                    out.truncate(*limit as usize);
-                }
-                Ok(out)
-            }
-        }
-    }
-
-    async fn run_episode(
-        &self,
-        spec: &RunSpec,
-        episode_id: &str,
-        repeat: u32,
-        events: Option<UnboundedSender<EpisodeEvent>>,
-    ) -> Result<EpisodeRun, CoreError> {
-        *self
-            .attempts
-            .lock()
-            .unwrap()
-            .entry(episode_id.to_string())
-            .or_default() += 1;
-        if let Some(k) = self.block_after
-            && self.total_completed.load(Ordering::SeqCst) >= k
-        {
-            std::future::pending::<()>().await;
-        }
-        if self.fail_episode.as_deref() == Some(episode_id) {
-            return Err(CoreError::unavailable("the simulator is down"));
-        }
-        if self.delay_ms > 0 {
-            tokio::time::sleep(Duration::from_millis(self.delay_ms)).await;
-        }
-        let index: usize = episode_id
-            .strip_prefix("ep-")
-            .and_then(|n| n.parse().ok())
-            .unwrap_or(0);
-        let success = index.is_multiple_of(2);
-        let subtasks = vec![Subtask::new(0, "find a seat")];
-        let mut pose = AgentPose::new(1.0, 2.0, 90.0);
-        let mut steps = Vec::new();
-        let send = |e: EpisodeEvent| {
-            if let Some(tx) = &events {
-                let _ = tx.send(e);
-            }
-        };
-        send(EpisodeEvent::Started {
-            episode_id: episode_id.into(),
-            repeat,
-            subtasks: subtasks.clone(),
-        });
-        for (i, action) in [Action::MoveAhead, Action::MoveAhead, Action::Done]
-            .into_iter()
-            .enumerate()
-        {
-            if action == Action::MoveAhead {
-                pose.x += 0.25;
-            }
-            let step = StepRecord {
-                step: i as u32 + 1,
-                action,
-                feedback: ActionFeedback::Success,
-                pose,
-                tempo: if i == 0 { Tempo::Slow } else { Tempo::Fast },
-                subtask_index: 0,
-            };
-            steps.push(step);
-            send(EpisodeEvent::Step {
-                episode_id: episode_id.into(),
-                repeat,
-                step,
-            });
-        }
-        let judgement = StatusJudgement {
-            step: 3,
-            completed_subtask: success.then_some(0),
-            reason: "a sofa is in view".into(),
-            status: vec![success],
-        };
-        send(EpisodeEvent::Status {
-            episode_id: episode_id.into(),
-            repeat,
-            judgement: judgement.clone(),
-        });
-        *self
-            .completed
-            .lock()
-            .unwrap()
-            .entry((episode_id.to_string(), repeat))
-            .or_default() += 1;
-        self.total_completed.fetch_add(1, Ordering::SeqCst);
-        Ok(EpisodeRun {
-            record: Self::record(spec, episode_id, repeat, success),
-            subtasks,
-            steps,
-            status_events: vec![judgement],
-            targets: Vec::new(),
-            usage: ReasonerUsage {
-                backend: "embedded".into(),
-                calls: 2,
-                prompt_tokens: 10,
-                completion_tokens: 5,
-                ..Default::default()
-            },
-            slow_tempo_s: 0.25,
-            fast_tempo_s: 0.0,
-        })
-    }
-
-    fn top_down(
-        &self,
-        _spec: &RunSpec,
-        run: &EpisodeRun,
-        max_side_px: u32,
-    ) -> Result<TopDownPicture, CoreError> {
-        let side = max_side_px.clamp(1, 16);
-        let mut png = Vec::new();
-        {
-            let mut encoder = png::Encoder::new(&mut png, side, side);
-            encoder.set_color(png::ColorType::Grayscale);
-            encoder.set_depth(png::BitDepth::Eight);
-            let mut writer = encoder
-                .write_header()
-                .map_err(|e| CoreError::internal(e.to_string()))?;
-            let pixels = vec![(run.steps.len() * 40) as u8; (side * side) as usize];
-            writer
-                .write_image_data(&pixels)
-                .map_err(|e| CoreError::internal(e.to_string()))?;
-        }
-        Ok(TopDownPicture {
-            png,
-            width: side,
-            height: side,
-            metres_per_pixel: 0.1,
-            left_x: 0.0,
-            top_z: 1.6,
-        })
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Servers.
-
-struct Servers {
-    grpc: SocketAddr,
-    rest: SocketAddr,
-    manager: RunManager,
-    _dir: tempfile::TempDir,
-}
-
-async fn store_at(path: &std::path::Path) -> Arc<SqlMemoryBank> {
-    Arc::new(
-        SqlMemoryBank::connect(&format!("sqlite://{}", path.display()))
-            .await
-            .unwrap(),
-    )
-}
-
-async fn servers(executor: TestDoubleExecutor) -> Servers {
-    let dir = tempfile::tempdir().unwrap();
-    let store = store_at(&dir.path().join("runs.db")).await;
-    let manager = RunManager::start(store, Arc::new(executor)).await.unwrap();
-    let (router, _health) = episodes_router(manager.clone()).await.unwrap();
-    let (grpc, rest) = spawn_api_on_loopback(router, rest_router(manager.clone()))
-        .await
-        .unwrap();
-    Servers {
-        grpc,
-        rest,
-        manager,
-        _dir: dir,
-    }
-}
-
-async fn grpc_client(addr: SocketAddr) -> EpisodesClient<tonic::transport::Channel> {
-    EpisodesClient::connect(format!("http://{addr}"))
-        .await
-        .unwrap()
-}
-
-#[allow(deprecated)] // ring without post-quantum key exchange is fine for plain-HTTP tests
-fn http() -> reqwest::Client {
-    let _ = rustls::crypto::ring::default_provider().install_default();
-    reqwest::Client::new()
-}
-
-fn dataset_request(limit: u32, repeats: u32, request_id: &str) -> pb::SubmitRunRequest {
-    pb::SubmitRunRequest {
-        episodes: Some(pb::submit_run_request::Episodes::Dataset(
-            pb::DatasetSelection {
-                split: "test".into(),
-                episode_ids: vec![],
-                limit,
-            },
-        )),
-        agent: Some(pb::AgentSpec {
-            method: "random".into(),
-            ..Default::default()
-        }),
-        repeats,
-        seed: 7,
-        label: "grpc run".into(),
-        request_id: request_id.into(),
-        ..Default::default()
-    }
-}
-
-/// Polls GetRun until the run is in a terminal state (10 s at most).
-async fn wait_terminal(
-    client: &mut EpisodesClient<tonic::transport::Channel>,
-    run_id: &str,
-) -> pb::Run {
-    for _ in 0..1000 {
-        let run = client
-            .get_run(pb::GetRunRequest {
-                run_id: run_id.into(),
-                include_episodes: true,
-            })
-            .await
-            .unwrap()
-            .into_inner();
-        if matches!(
-            pb::RunState::try_from(run.state),
-            Ok(pb::RunState::Succeeded | pb::RunState::Failed | pb::RunState::Cancelled)
-        ) {
-            return run;
-        }
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-    panic!("run {run_id} did not end");
-}
 
 // ---------------------------------------------------------------------------------------------
 // gRPC.
@@ -680,16 +333,6 @@ async fn read_sse(response: reqwest::Response) -> Vec<(String, serde_json::Value
         }
     }
     out
-}
-
-fn rest_body(limit: u32, repeats: u32, request_id: &str) -> serde_json::Value {
-    serde_json::json!({
-        "dataset": {"split": "test", "limit": limit},
-        "agent": {"method": "random", "planner": {"tau_obs_m": 0.3}},
-        "repeats": repeats,
-        "label": "rest run",
-        "request_id": request_id,
-    })
 }
 
 #[tokio::test]
@@ -1036,7 +679,7 @@ async fn cancel_stops_a_run_between_episodes_over_rest_and_grpc() {
 }
 
 #[tokio::test]
-async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_goes_on() {
+async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_ends_degraded() {
     let mut executor = TestDoubleExecutor::new(3);
     executor.fail_episode = Some("ep-1".into());
     let attempts = Arc::clone(&executor.attempts);
@@ -1048,8 +691,10 @@ async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_goes_on() {
         .unwrap()
         .into_inner();
     let got = wait_terminal(&mut client, &run.run_id).await;
-    assert_eq!(got.state, pb::RunState::Succeeded as i32);
+    assert_eq!(got.state, pb::RunState::Degraded as i32, "1 of 3 failed");
     assert_eq!(got.episodes_done, 3);
+    assert_eq!(got.episodes_failed, 1);
+    assert!(got.error.is_none(), "degraded is not failed");
     assert_eq!(attempts.lock().unwrap()["ep-1"], 2, "one retry");
     assert_eq!(attempts.lock().unwrap()["ep-2"], 1);
     let failed = &got.episodes[1];
@@ -1063,24 +708,6 @@ async fn a_failing_episode_is_retried_once_then_recorded_and_the_run_goes_on() {
     assert_eq!(m.episodes, 2, "the failed episode is not scored");
 }
 
-/// A REST-model submission of the `random` method on split `test`: the given episodes (all
-/// when empty), each `repeats` times (0: the default, once).
-fn random_run(episode_ids: Vec<String>, repeats: u32) -> SubmitRun {
-    SubmitRun {
-        dataset: Some(DatasetSelection {
-            split: "test".into(),
-            episode_ids,
-            limit: 0,
-        }),
-        agent: AgentSpecBody {
-            method: "random".into(),
-            ..Default::default()
-        },
-        repeats,
-        ..Default::default()
-    }
-}
-
 /// A watcher that joins at any moment of a run counts every episode exactly once: either in
 /// its first event's `episodes_done` or as an `episode_finished` event after it (CI once saw
 /// one episode in both, when a watcher read the run between the episode being stored and
@@ -1089,10 +716,17 @@ fn random_run(episode_ids: Vec<String>, repeats: u32) -> SubmitRun {
 async fn every_watcher_counts_each_episode_once_whenever_it_joins() {
     let dir = tempfile::tempdir().unwrap();
     let store = store_at(&dir.path().join("watch.db")).await;
-    let manager = RunManager::start(store, Arc::new(TestDoubleExecutor::new(20)))
+    let manager = RunManager::start_with(
+        store,
+        Arc::new(TestDoubleExecutor::new(20)),
+        test_settings(),
+    )
+    .await
+    .unwrap();
+    let run = manager
+        .submit(random_run(Vec::new(), 3), &Submitter::anonymous())
         .await
         .unwrap();
-    let run = manager.submit(random_run(Vec::new(), 3)).await.unwrap();
     let total = 60;
     let mut watchers = Vec::new();
     loop {
@@ -1168,7 +802,8 @@ async fn restart_case(url: &str) {
     let completed = Arc::new(Mutex::new(HashMap::new()));
     let total_completed = Arc::new(AtomicUsize::new(0));
 
-    // First process: blocks after 4 of 5 × 2 episode runs.
+    // First process: two workers block once 4 of 5 × 2 episode runs ended (the one that
+    // started as the fourth ended may end too, a fifth).
     let first = TestDoubleExecutor {
         episodes: 5,
         block_after: Some(4),
@@ -1180,9 +815,13 @@ async fn restart_case(url: &str) {
     let manager = RunManager::start(store.clone(), Arc::new(first))
         .await
         .unwrap();
-    let run = manager.submit(random_run(Vec::new(), 2)).await.unwrap();
+    let anyone = Submitter::anonymous();
+    let run = manager
+        .submit(random_run(Vec::new(), 2), &anyone)
+        .await
+        .unwrap();
     let queued = manager
-        .submit(random_run(vec!["ep-3".into()], 0))
+        .submit(random_run(vec!["ep-3".into()], 0), &anyone)
         .await
         .unwrap();
     for _ in 0..1000 {
@@ -1193,12 +832,16 @@ async fn restart_case(url: &str) {
     }
     tokio::time::sleep(Duration::from_millis(50)).await;
     let row = store.get_run(&run.run_id).await.unwrap();
-    assert_eq!(row.episodes_done, 4, "the double blocks after 4");
-    assert_eq!(row.state, tpmddn_core::runs::RunState::Running);
-    assert_eq!(
-        store.get_run(&queued.run_id).await.unwrap().state,
-        tpmddn_core::runs::RunState::Queued
+    assert!(
+        (4..=5).contains(&row.episodes_done),
+        "the double blocks after 4: {}",
+        row.episodes_done
     );
+    assert_eq!(row.state, RunState::Running);
+    // The submitter's later run waits for its older one (both workers are on the older).
+    let waiting = store.get_run(&queued.run_id).await.unwrap();
+    assert_eq!(waiting.state, RunState::Queued);
+    assert_eq!(waiting.submitter, "anonymous");
     // The process dies.
     manager.shutdown().await;
     drop(manager);
@@ -1225,10 +868,10 @@ async fn restart_case(url: &str) {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
     let later = done.expect("the queued run did not finish after the restart");
-    assert_eq!(later.state, tpmddn_core::runs::RunState::Succeeded);
+    assert_eq!(later.state, RunState::Succeeded);
     assert_eq!(later.episodes.len(), 1);
     let resumed = manager.get(&run.run_id, true).await.unwrap();
-    assert_eq!(resumed.state, tpmddn_core::runs::RunState::Succeeded);
+    assert_eq!(resumed.state, RunState::Succeeded);
     assert_eq!(resumed.episodes_done, 10);
     let keys: Vec<(String, u32)> = resumed
         .episodes

@@ -27,6 +27,7 @@ use super::model::{
     IthorScene, PlannerBody, ReasonerBody, RunEvent, RunEventKind, RunView, SceneSourceBody,
     SubmitRun, SubtaskGoal, TrajectoryView,
 };
+use super::submitter::Submitter;
 use crate::executor::{Capabilities, StatusJudgement, StepRecord, Tempo, TopDownPicture};
 
 /// Fully-qualified gRPC name of the episodes service (`tpmddn.v1.Episodes`).
@@ -167,14 +168,17 @@ impl From<pb::SubmitRunRequest> for SubmitRun {
     }
 }
 
-/// Run states from the wire (`UNSPECIFIED` and unknown numbers are `InvalidArgument`).
+/// Run states from the wire (`UNSPECIFIED` and unknown numbers are `InvalidArgument`; at most
+/// one entry per state).
 pub fn states_from_wire(states: &[i32]) -> Result<Vec<RunState>, CoreError> {
+    tpmddn_core::limits::check_items("states", states.len(), RunState::ALL.len())?;
     states
         .iter()
         .map(|&s| match pb::RunState::try_from(s) {
             Ok(pb::RunState::Queued) => Ok(RunState::Queued),
             Ok(pb::RunState::Running) => Ok(RunState::Running),
             Ok(pb::RunState::Succeeded) => Ok(RunState::Succeeded),
+            Ok(pb::RunState::Degraded) => Ok(RunState::Degraded),
             Ok(pb::RunState::Failed) => Ok(RunState::Failed),
             Ok(pb::RunState::Cancelled) => Ok(RunState::Cancelled),
             _ => Err(CoreError::invalid_argument(format!(
@@ -273,6 +277,7 @@ fn state_to_wire(s: RunState) -> pb::RunState {
         RunState::Queued => pb::RunState::Queued,
         RunState::Running => pb::RunState::Running,
         RunState::Succeeded => pb::RunState::Succeeded,
+        RunState::Degraded => pb::RunState::Degraded,
         RunState::Failed => pb::RunState::Failed,
         RunState::Cancelled => pb::RunState::Cancelled,
     }
@@ -286,6 +291,7 @@ pub fn run_to_wire(v: &RunView) -> pb::Run {
         request: Some(request_to_wire(&v.request)),
         episodes_total: v.episodes_total,
         episodes_done: v.episodes_done,
+        episodes_failed: v.episodes_failed,
         metrics: v.metrics.as_ref().map(metrics_to_wire),
         episodes: v.episodes.iter().map(record_to_wire).collect(),
         created_at: Some(timestamp(v.created_ms)),
@@ -408,6 +414,17 @@ fn status(e: CoreError) -> Status {
     server_status(&e)
 }
 
+/// Who sent `request`: its `authorization: Bearer TOKEN` metadata, else its peer address.
+fn submitter_of<T>(request: &Request<T>) -> Submitter {
+    Submitter::of(
+        request
+            .metadata()
+            .get("authorization")
+            .map(|v| v.as_bytes()),
+        request.remote_addr().map(|a| a.ip()),
+    )
+}
+
 type EventStream = Pin<Box<dyn Stream<Item = Result<pb::RunEvent, Status>> + Send + 'static>>;
 
 #[tonic::async_trait]
@@ -416,11 +433,12 @@ impl Episodes for EpisodesGrpc {
         &self,
         request: Request<pb::SubmitRunRequest>,
     ) -> Result<Response<pb::Run>, Status> {
+        let submitter = submitter_of(&request);
         let body = SubmitRun::from(request.into_inner());
         let span = tracing::info_span!("SubmitRun", request_id = %body.request_id);
         let run = self
             .manager
-            .submit(body)
+            .submit(body, &submitter)
             .instrument(span)
             .await
             .map_err(status)?;

@@ -243,13 +243,16 @@ fn scene_from_body(body: &SceneSourceBody) -> Result<SceneSource, CoreError> {
 
 impl SubmitRun {
     /// The run spec this request asks for, validated (the executor checks the rest in
-    /// `resolve`): exactly one of dataset and custom, a known method, valid planner settings,
-    /// a positive finite success distance, a custom episode's scene.
+    /// `resolve`): every field within its bound ([`super::bounds::check_submit`]), exactly one
+    /// of dataset and custom, a known method, valid planner settings, a positive finite
+    /// success distance, a custom episode's scene. Repeated `dataset.episode_ids` are run once,
+    /// at their first occurrence (the run order is the order of first occurrences).
     pub fn to_spec(&self) -> Result<RunSpec, CoreError> {
+        super::bounds::check_submit(self)?;
         let selection = match (&self.dataset, &self.custom) {
             (Some(d), None) => EpisodeSelection::Dataset {
                 split: d.split.clone(),
-                episode_ids: d.episode_ids.clone(),
+                episode_ids: super::bounds::dedup_keeping_first(&d.episode_ids),
                 limit: d.limit,
             },
             (None, Some(c)) => {
@@ -385,6 +388,9 @@ pub struct RunView {
     pub episodes_total: u32,
     /// Episode runs ended.
     pub episodes_done: u32,
+    /// Of those, episode runs that failed (could not be run, or an error ended them, after
+    /// their retry): not scored.
+    pub episodes_failed: u32,
     /// Measures over the ended episodes; unset before the first ends.
     pub metrics: Option<MetricsView>,
     /// Per-episode records (only when asked for).
@@ -395,7 +401,8 @@ pub struct RunView {
     pub started_at: Option<String>,
     /// When it ended, RFC 3339.
     pub finished_at: Option<String>,
-    /// Why it failed.
+    /// Why it failed (state failed): the cause, or how many episodes failed and their most
+    /// common cause.
     pub error: Option<ErrorView>,
     /// `created_at`, ms since the Unix epoch (not serialised).
     #[serde(skip)]
@@ -553,6 +560,20 @@ mod tests {
         let spec = r.to_spec().unwrap();
         assert_eq!(spec.method, Method::Random);
         assert_eq!(spec.repeats, 1);
+        r.dataset.as_mut().unwrap().episode_ids = ["e2", "e1", "e2", "e2", "e3", "e1"]
+            .map(String::from)
+            .into();
+        let EpisodeSelection::Dataset { episode_ids, .. } = r.to_spec().unwrap().selection else {
+            panic!("a dataset run");
+        };
+        assert_eq!(
+            episode_ids,
+            ["e2", "e1", "e3"],
+            "first occurrences, in order"
+        );
+        r.repeats = 101;
+        assert!(r.to_spec().unwrap_err().message.starts_with("repeats:"));
+        r.repeats = 0;
         r.custom = Some(CustomEpisodeBody::default());
         assert!(r.to_spec().is_err());
     }

@@ -16,10 +16,12 @@
 
 use std::collections::BTreeMap;
 use std::convert::Infallible;
+use std::net::SocketAddr;
 
+use axum::Extension;
 use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
-use axum::extract::{Path, Query, State};
-use axum::http::{HeaderValue, header};
+use axum::extract::{ConnectInfo, Path, Query, State};
+use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -34,6 +36,7 @@ use tpmddn_api::{ApiError, no_such_route};
 
 use super::manager::RunManager;
 use super::model::{RunList, RunView, SubmitRun, TrajectoryView};
+use super::submitter::Submitter;
 use crate::executor::NamedOption;
 
 /// The OpenAPI 3 document of this API (`services/orchestrator/openapi.json`).
@@ -64,13 +67,34 @@ async fn openapi() -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "application/json")], OPENAPI_JSON)
 }
 
+/// Who sent a request: its `authorization: Bearer TOKEN` header, else its peer address (known
+/// when the router is served with `into_make_service_with_connect_info::<SocketAddr>()`),
+/// else anonymous.
+fn submitter_of(
+    headers: &HeaderMap,
+    peer: Option<Extension<ConnectInfo<SocketAddr>>>,
+) -> Submitter {
+    Submitter::of(
+        headers
+            .get(header::AUTHORIZATION)
+            .map(HeaderValue::as_bytes),
+        peer.map(|Extension(ConnectInfo(addr))| addr.ip()),
+    )
+}
+
 async fn submit(
     State(manager): State<RunManager>,
+    peer: Option<Extension<ConnectInfo<SocketAddr>>>,
+    headers: HeaderMap,
     body: Result<Json<SubmitRun>, JsonRejection>,
 ) -> Result<Json<RunView>, ApiError> {
+    let submitter = submitter_of(&headers, peer);
     let Json(body) = body.map_err(|e| ApiError::bad_request("request body", e.body_text()))?;
-    Ok(Json(manager.submit(body).await?))
+    Ok(Json(manager.submit(body, &submitter).await?))
 }
+
+/// Longest `states` query of `GET /v1/runs`, bytes (every state name once, with commas).
+const STATES_QUERY_BYTES: usize = 64;
 
 /// Query of `GET /v1/runs`.
 #[derive(Debug, Default, Deserialize)]
@@ -87,6 +111,7 @@ async fn list(
     query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<RunList>, ApiError> {
     let Query(q) = query.map_err(|e| ApiError::bad_request("query", e.body_text()))?;
+    tpmddn_core::limits::check_len("states", &q.states, STATES_QUERY_BYTES)?;
     let states = q
         .states
         .split(',')
