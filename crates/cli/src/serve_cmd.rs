@@ -214,6 +214,15 @@ pub struct OrchestratorArgs {
     /// Seed of the in-process noisy detector.
     #[arg(long, env = "TPMDDN_NOISE_SEED", default_value_t = 0)]
     noise_seed: u64,
+    /// Run workers: episodes of the episodes API run at once (1 to 256). Each takes the next
+    /// episode round robin across submitters (a submitter's oldest run first), so a large run
+    /// does not hold back the runs of others.
+    #[arg(long, env = "TPMDDN_RUN_WORKERS", default_value_t = tpmddn_orchestrator::api::manager::DEFAULT_RUN_WORKERS)]
+    run_workers: usize,
+    /// A run with more than this share of its episodes failed (after their retry) ends
+    /// `failed`; with fewer, but some, `degraded` (a fraction in [0, 1]).
+    #[arg(long, env = "TPMDDN_FAILED_EPISODE_THRESHOLD", default_value_t = tpmddn_orchestrator::api::manager::DEFAULT_FAILED_EPISODE_THRESHOLD)]
+    failed_episode_threshold: f64,
     #[command(flatten)]
     metrics: MetricsArgs,
 }
@@ -293,7 +302,12 @@ async fn serve_orchestrator(args: OrchestratorArgs) -> anyhow::Result<()> {
         services,
         "orchestrator/",
     ));
-    let manager = RunManager::start(sql, executor).await?;
+    let settings = tpmddn_orchestrator::api::RunSettings {
+        workers: args.run_workers,
+        failed_episode_threshold: args.failed_episode_threshold,
+        ..Default::default()
+    };
+    let manager = RunManager::start_with(sql, executor, settings).await?;
     let http = bind("orchestrator http", &args.http_listen).await?;
     let app = rest::rest_router(manager.clone());
     spawn_rest(app, http);
