@@ -717,6 +717,8 @@ impl Inner {
     pub(super) async fn fail_run(&self, run_id: &str, error: &CoreError) {
         tracing::error!(%run_id, kind = %error.kind, error = %error.message, "run failed");
         lock(&self.scheduler).stop(run_id);
+        // A later run of the same submitter may have been waiting for this one to start.
+        self.work.notify_waiters();
         let channel = self.channel(run_id);
         let publishing = channel.publish.lock().await;
         channel.cancel.send_replace(true);

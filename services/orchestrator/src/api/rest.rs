@@ -13,6 +13,12 @@
 //! | GET | `/v1/runs/{id}/episodes/{episode_id}/{repeat}/topdown.png?max_side_px=N` | a PNG |
 //! | GET | `/v1/capabilities` | methods, backends, segmenters |
 //! | GET | `/openapi.json` | the OpenAPI 3 description of all this |
+//!
+//! A submission's submitter (whose turn it takes in the run queue) is its `Authorization:
+//! Bearer TOKEN` header when sent, else its peer address, which axum knows only when the router
+//! is served with `into_make_service_with_connect_info::<SocketAddr>()`; else `anonymous`.
+//! Ids in paths, page tokens, page sizes and picture sizes past their bounds are 400 naming
+//! the field (`run_id: at most 128 bytes, got 300`), before any query.
 
 use std::collections::BTreeMap;
 use std::convert::Infallible;
