@@ -13,13 +13,21 @@
 //! | GET | `/v1/runs/{id}/episodes/{episode_id}/{repeat}/topdown.png?max_side_px=N` | a PNG |
 //! | GET | `/v1/capabilities` | methods, backends, segmenters |
 //! | GET | `/openapi.json` | the OpenAPI 3 description of all this |
+//!
+//! A submission's submitter (whose turn it takes in the run queue) is its `Authorization:
+//! Bearer TOKEN` header when sent, else its peer address, which axum knows only when the router
+//! is served with `into_make_service_with_connect_info::<SocketAddr>()`; else `anonymous`.
+//! Ids in paths, page tokens, page sizes and picture sizes past their bounds are 400 naming
+//! the field (`run_id: at most 128 bytes, got 300`), before any query.
 
 use std::collections::BTreeMap;
 use std::convert::Infallible;
+use std::net::SocketAddr;
 
-use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
-use axum::extract::{Path, Query, State};
-use axum::http::{HeaderValue, header};
+use axum::Extension;
+use axum::extract::rejection::{PathRejection, QueryRejection};
+use axum::extract::{ConnectInfo, Path, Query, State};
+use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -30,10 +38,11 @@ use tokio_stream::wrappers::ReceiverStream;
 use tpmddn_core::CoreError;
 use tpmddn_core::runs::RunState;
 
-use tpmddn_api::{ApiError, no_such_route};
+use tpmddn_api::{ApiError, JsonBody, no_such_route};
 
 use super::manager::RunManager;
 use super::model::{RunList, RunView, SubmitRun, TrajectoryView};
+use super::submitter::Submitter;
 use crate::executor::NamedOption;
 
 /// The OpenAPI 3 document of this API (`services/orchestrator/openapi.json`).
@@ -64,13 +73,33 @@ async fn openapi() -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "application/json")], OPENAPI_JSON)
 }
 
+/// Who sent a request: its `authorization: Bearer TOKEN` header, else its peer address (known
+/// when the router is served with `into_make_service_with_connect_info::<SocketAddr>()`),
+/// else anonymous.
+fn submitter_of(
+    headers: &HeaderMap,
+    peer: Option<Extension<ConnectInfo<SocketAddr>>>,
+) -> Submitter {
+    Submitter::of(
+        headers
+            .get(header::AUTHORIZATION)
+            .map(HeaderValue::as_bytes),
+        peer.map(|Extension(ConnectInfo(addr))| addr.ip()),
+    )
+}
+
 async fn submit(
     State(manager): State<RunManager>,
-    body: Result<Json<SubmitRun>, JsonRejection>,
+    peer: Option<Extension<ConnectInfo<SocketAddr>>>,
+    headers: HeaderMap,
+    JsonBody(body): JsonBody<SubmitRun>,
 ) -> Result<Json<RunView>, ApiError> {
-    let Json(body) = body.map_err(|e| ApiError::bad_request("request body", e.body_text()))?;
-    Ok(Json(manager.submit(body).await?))
+    let submitter = submitter_of(&headers, peer);
+    Ok(Json(manager.submit(body, &submitter).await?))
 }
+
+/// Longest `states` query of `GET /v1/runs`, bytes (every state name once, with commas).
+const STATES_QUERY_BYTES: usize = 64;
 
 /// Query of `GET /v1/runs`.
 #[derive(Debug, Default, Deserialize)]
@@ -87,6 +116,7 @@ async fn list(
     query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<RunList>, ApiError> {
     let Query(q) = query.map_err(|e| ApiError::bad_request("query", e.body_text()))?;
+    tpmddn_core::limits::check_len("states", &q.states, STATES_QUERY_BYTES)?;
     let states = q
         .states
         .split(',')
