@@ -1,5 +1,7 @@
 //! `tpmddn health`: ask a server's gRPC health service (`grpc.health.v1.Health/Check`) whether
-//! it is serving. Exit status 0 when it is: container healthchecks run this.
+//! it is serving, and print which memory bank it works on when it says
+//! (`tpmddn.v1.MemoryBankInfo`). Exit status 0 when it is serving: container healthchecks run
+//! this.
 
 use std::time::Duration;
 
@@ -73,14 +75,24 @@ pub fn run(args: HealthArgs) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    let status = runtime.block_on(async {
-        tokio::time::timeout(timeout, check(&args.addr, &args.service, timeout))
+    let (status, bank) = runtime.block_on(async {
+        let status = tokio::time::timeout(timeout, check(&args.addr, &args.service, timeout))
             .await
-            .with_context(|| format!("no answer from {} within {timeout:?}", args.addr))?
+            .with_context(|| format!("no answer from {} within {timeout:?}", args.addr))??;
+        // Which memory bank it works on, when it has one and says so.
+        let uri = endpoint_uri(&args.addr);
+        let bank = tokio::time::timeout(timeout, tpmddn_proto::bank::bank_identity_of(&uri))
+            .await
+            .ok()
+            .and_then(Result::ok);
+        anyhow::Ok((status, bank))
     })?;
     match status {
         ServingStatus::Serving => {
             println!("SERVING");
+            if let Some(bank) = bank {
+                println!("memory bank {} ({})", bank.bank_id, bank.dialect);
+            }
             Ok(())
         }
         other => bail!("{} reports {other}", args.addr),

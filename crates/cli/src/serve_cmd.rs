@@ -18,6 +18,10 @@ use tpmddn_simulator::SimulatorEngine;
 
 use tpmddn_proto::serving::{ServeSettings, Shutdown};
 
+use tpmddn_proto::bank::{
+    BANK_INFO_SERVICE_NAME, BankIdentity, bank_info_service, check_same_bank,
+};
+
 use crate::map_cmd::{DetectorChoice, mapping_engine, open_bank};
 use crate::reason_cmd::{ReasonerArgs, build_service};
 use crate::serve_guards::{GuardArgs, Serving};
@@ -396,6 +400,13 @@ async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Re
     use tpmddn_orchestrator::wiring::{local_mapper, local_reasoner};
     let dataset = Arc::new(load_dataset(&args.data)?);
     let sql = open_bank(&args.bank.database_url).await?;
+    let identity = bank_identity(&sql);
+    // A mapping or decision service on another bank would split each episode's state.
+    for (what, url) in [("mapping", &args.mapping), ("decision", &args.decision)] {
+        if let Some(url) = url {
+            check_same_bank(what, url, sql.bank_id()).await?;
+        }
+    }
     let bank: Arc<dyn MemoryBank> = sql.clone();
     let mapper: Arc<dyn tpmddn_core::perception::Mapper> = match &args.mapping {
         Some(url) => Arc::new(tpmddn_proto::mapping::MappingClient::connect(url).await?),
@@ -467,13 +478,14 @@ async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Re
     let http = bind("orchestrator http", &args.http_listen).await?;
     let app = rest::rest_router(manager.clone());
     spawn_rest(app, http, &ctx.api_settings, &ctx.shutdown);
-    let routes = Routes::new(episodes_service(manager.clone()));
+    let routes = Routes::new(episodes_service(manager.clone()))
+        .add_service(bank_info_service(identity));
     let result = serve(
         "orchestrator",
         &args.listen,
         &args.metrics,
         routes,
-        &[EPISODES_SERVICE_NAME],
+        &[EPISODES_SERVICE_NAME, BANK_INFO_SERVICE_NAME],
         &ctx.api_settings,
         &ctx.shutdown,
     )
@@ -485,6 +497,18 @@ async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Re
         manager.shutdown().await;
     }
     result
+}
+
+/// What a service tells callers of its memory bank.
+fn bank_identity(bank: &tpmddn_memory::SqlMemoryBank) -> BankIdentity {
+    BankIdentity {
+        bank_id: bank.bank_id().to_string(),
+        dialect: match bank.dialect() {
+            tpmddn_memory::Dialect::Sqlite => "sqlite",
+            tpmddn_memory::Dialect::Postgres => "postgres",
+        }
+        .to_string(),
+    }
 }
 
 /// Binds `listen` and announces the bound address on stdout as `<name> listening on ADDR`.
@@ -583,10 +607,13 @@ pub fn run(cli: ServeCli) -> anyhow::Result<()> {
             }
             ServeCommand::Mapping(args) => {
                 use tpmddn_proto::mapping::{MAPPING_SERVICE_NAME, mapping_service};
-                let bank: Arc<dyn MemoryBank> = open_bank(&args.bank.database_url).await?;
+                let sql = open_bank(&args.bank.database_url).await?;
+                let identity = bank_identity(&sql);
+                let bank: Arc<dyn MemoryBank> = sql;
                 let (engine, _noise) = mapping_engine(bank, args.detector, args.noise_seed)?;
-                let routes = Routes::new(mapping_service(Arc::new(engine)));
-                let names = [MAPPING_SERVICE_NAME];
+                let routes = Routes::new(mapping_service(Arc::new(engine)))
+                    .add_service(bank_info_service(identity));
+                let names = [MAPPING_SERVICE_NAME, BANK_INFO_SERVICE_NAME];
                 serve(
                     "mapping",
                     &args.listen,
@@ -606,6 +633,7 @@ pub fn run(cli: ServeCli) -> anyhow::Result<()> {
                     break_llm_service, locate_llm_service, status_mllm_service,
                 };
                 let bank = open_bank(&args.bank.database_url).await?;
+                let identity = bank_identity(&bank);
                 // Loading the model takes a while (and may install it): keep it off the runtime.
                 let reasoner = args.reasoner.clone();
                 let service =
@@ -616,11 +644,13 @@ pub fn run(cli: ServeCli) -> anyhow::Result<()> {
                 let service = Arc::new(service);
                 let routes = Routes::new(break_llm_service(Arc::clone(&service)))
                     .add_service(locate_llm_service(Arc::clone(&service)))
-                    .add_service(status_mllm_service(service));
+                    .add_service(status_mllm_service(service))
+                    .add_service(bank_info_service(identity));
                 let names = [
                     BREAK_LLM_SERVICE_NAME,
                     LOCATE_LLM_SERVICE_NAME,
                     STATUS_MLLM_SERVICE_NAME,
+                    BANK_INFO_SERVICE_NAME,
                 ];
                 serve(
                     "decision",

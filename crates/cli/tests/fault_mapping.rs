@@ -7,6 +7,9 @@
 //!
 //! Needs the embedded reasoner's model files (the decision modules run in the orchestrator);
 //! without them the test says so and skips, except under CI where that is a failure.
+//!
+//! And the orchestrator refuses at start a mapping service that works on another memory bank
+//! (each episode's state would be split between two banks), which `tpmddn health` names.
 
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
@@ -191,5 +194,53 @@ async fn a_run_survives_the_mapping_service_killed_and_restarted() {
         ids.len(),
         episodes as usize,
         "an episode is missing or twice"
+    );
+}
+
+#[test]
+fn the_orchestrator_refuses_a_mapping_service_on_another_bank() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bank = |name: &str| format!("sqlite://{}?mode=rwc", dir.path().join(name).display());
+    let (_mapping, mapping_addr) = start(
+        "mapping",
+        &["--listen", "127.0.0.1:0", "--database-url", &bank("a.db")],
+    );
+    let health = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
+        .args(["health", "--addr", &mapping_addr])
+        .output()
+        .expect("health runs");
+    assert!(health.status.success());
+    let said = String::from_utf8_lossy(&health.stdout);
+    assert!(said.contains("SERVING"), "{said}");
+    assert!(said.contains("memory bank bank-"), "{said}");
+
+    let data = root().join("data/tpmddn-v1");
+    let refused = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
+        .args([
+            "serve",
+            "orchestrator",
+            "--listen",
+            "127.0.0.1:0",
+            "--http-listen",
+            "127.0.0.1:0",
+            "--database-url",
+            &bank("b.db"),
+            "--mapping",
+            &format!("http://{mapping_addr}"),
+            "--data",
+            data.to_str().expect("a UTF-8 path"),
+        ])
+        .env_remove("TPMDDN_DECISION_URL")
+        .output()
+        .expect("the orchestrator runs");
+    assert!(!refused.status.success(), "it started");
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        why.contains("the mapping service at") && why.contains("works on memory bank bank-"),
+        "{why}"
+    );
+    assert!(
+        !String::from_utf8_lossy(&refused.stdout).contains("listening on"),
+        "it listened before refusing"
     );
 }

@@ -63,6 +63,14 @@ pub enum MemoryError {
         /// What sqlx said.
         source: sqlx::migrate::MigrateError,
     },
+    /// The bank's identity could not be read or written.
+    #[error("the identity of {url}: {source}")]
+    Identity {
+        /// The URL, without credentials.
+        url: String,
+        /// What went wrong.
+        source: CoreError,
+    },
 }
 
 impl From<MemoryError> for CoreError {
@@ -70,7 +78,7 @@ impl From<MemoryError> for CoreError {
         let kind = match &e {
             MemoryError::UnsupportedUrl(_) => ErrorKind::InvalidArgument,
             MemoryError::Connect { .. } => ErrorKind::Unavailable,
-            MemoryError::Migrate { .. } => ErrorKind::Internal,
+            MemoryError::Migrate { .. } | MemoryError::Identity { .. } => ErrorKind::Internal,
         };
         CoreError::new(kind, e.to_string())
     }
@@ -82,6 +90,7 @@ pub struct SqlMemoryBank {
     pool: AnyPool,
     dialect: Dialect,
     url: String,
+    bank_id: String,
 }
 
 /// `url` with any password replaced by `***`, for messages and logs.
@@ -202,8 +211,25 @@ impl SqlMemoryBank {
                 url: url.clone(),
                 source,
             })?;
-        tracing::debug!(%url, ?dialect, "memory bank open");
-        Ok(SqlMemoryBank { pool, dialect, url })
+        let bank_id = identity(&pool)
+            .await
+            .map_err(|source| MemoryError::Identity {
+                url: url.clone(),
+                source,
+            })?;
+        tracing::debug!(%url, ?dialect, %bank_id, "memory bank open");
+        Ok(SqlMemoryBank {
+            pool,
+            dialect,
+            url,
+            bank_id,
+        })
+    }
+
+    /// The bank's identity: a random id (`bank-` and 32 hex digits) written when the bank
+    /// was first opened, the same for every process that opens it.
+    pub fn bank_id(&self) -> &str {
+        &self.bank_id
     }
 
     /// The dialect of the database.
@@ -220,6 +246,27 @@ impl SqlMemoryBank {
     pub async fn close(&self) {
         self.pool.close().await;
     }
+}
+
+/// The bank's identity, written first if it has none (by whichever process gets there
+/// first: the others read the winner's).
+async fn identity(pool: &AnyPool) -> Result<String, CoreError> {
+    let fresh = tpmddn_core::limits::unguessable_id("bank")?;
+    sqlx::query(
+        "INSERT INTO bank_identity (singleton, bank_id, created_ms) VALUES (1, $1, $2) \
+         ON CONFLICT (singleton) DO NOTHING",
+    )
+    .bind(&fresh)
+    .bind(now_ms())
+    .execute(pool)
+    .await
+    .map_err(|e| CoreError::internal(format!("writing the bank's identity: {e}")))?;
+    let row = sqlx::query("SELECT bank_id FROM bank_identity WHERE singleton = 1")
+        .fetch_one(pool)
+        .await
+        .map_err(|e| CoreError::internal(format!("reading the bank's identity: {e}")))?;
+    row.try_get::<String, _>("bank_id")
+        .map_err(|e| CoreError::internal(format!("reading the bank's identity: {e}")))
 }
 
 /// The sqlx SQLite URL for `url` and whether it is in memory.

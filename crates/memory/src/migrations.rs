@@ -50,6 +50,11 @@ pub const SQLITE: &[Embedded] = &[
         "run fairness",
         include_str!("../../../migrations/sqlite/0005_run_fairness.sql"),
     ),
+    (
+        6,
+        "bank identity",
+        include_str!("../../../migrations/sqlite/0006_bank_identity.sql"),
+    ),
 ];
 
 /// Postgres migrations, by version.
@@ -78,6 +83,11 @@ pub const POSTGRES: &[Embedded] = &[
         5,
         "run fairness",
         include_str!("../../../migrations/postgres/0005_run_fairness.sql"),
+    ),
+    (
+        6,
+        "bank identity",
+        include_str!("../../../migrations/postgres/0006_bank_identity.sql"),
     ),
 ];
 

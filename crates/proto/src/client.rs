@@ -5,6 +5,8 @@ use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 
+use tonic::Extensions;
+use tonic::metadata::MetadataMap;
 use tonic::transport::Endpoint;
 use tonic::{Code, Status};
 use tower::ServiceExt;
@@ -121,11 +123,33 @@ impl CallPolicy {
         F: FnMut(C, tonic::Request<Req>) -> Fut + Clone,
         Fut: Future<Output = Result<tonic::Response<Resp>, Status>>,
     {
+        self.unary_with_metadata(rpc, safety, client, request, MetadataMap::new(), call)
+            .await
+    }
+
+    /// As [`CallPolicy::unary`], every attempt carrying `metadata` (credentials, a session's
+    /// token).
+    pub async fn unary_with_metadata<C, Req, Resp, F, Fut>(
+        &self,
+        rpc: &'static str,
+        safety: Safety,
+        client: &C,
+        request: Req,
+        metadata: MetadataMap,
+        call: F,
+    ) -> Result<tonic::Response<Resp>, Status>
+    where
+        C: Clone,
+        Req: Clone,
+        F: FnMut(C, tonic::Request<Req>) -> Fut + Clone,
+        Fut: Future<Output = Result<tonic::Response<Resp>, Status>>,
+    {
         self.budget.deposit();
         let deadline = self.deadline;
         let client = client.clone();
         let service = tower::service_fn(move |request: Req| {
-            let mut request = tonic::Request::new(request);
+            let mut request =
+                tonic::Request::from_parts(metadata.clone(), Extensions::default(), request);
             request.set_timeout(deadline);
             let mut call = call.clone();
             call(client.clone(), request)

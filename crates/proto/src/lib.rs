@@ -9,6 +9,7 @@
 //!   [`tpmddn_core::ports::Simulator`], and [`SimulatorClient`], a client that implements the
 //!   same port, so callers run the same code in one process or across machines.
 //! * [`runs`]: the run-length coding of a frame's RGB, instance and depth buffers on the wire.
+//! * [`bank`]: `tpmddn.v1.MemoryBankInfo`, which memory bank a service works on.
 //! * [`bounds`]: the bounds of every request of the mapping, decision, planner, policy and
 //!   detector services.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
@@ -25,6 +26,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bank;
 pub mod bounds;
 pub mod client;
 pub mod convert;

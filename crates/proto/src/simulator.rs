@@ -24,7 +24,7 @@ pub use sessions::{
 };
 
 use crate::MAX_MESSAGE_BYTES;
-use crate::client::grpc_endpoint;
+use crate::client::{CallPolicy, Safety, grpc_endpoint};
 use crate::convert::{action_from_wire, action_to_wire, frame_from_wire, frames_from_wire};
 use crate::status::{error_from_status, server_status};
 use crate::v1 as pb;
@@ -358,6 +358,7 @@ pub struct SimulatorClient {
     inner: pb::simulator_client::SimulatorClient<Channel>,
     tokens: Arc<Mutex<HashMap<String, AsciiMetadataValue>>>,
     authorization: Option<AsciiMetadataValue>,
+    calls: CallPolicy,
 }
 
 impl std::fmt::Debug for SimulatorClient {
@@ -396,6 +397,7 @@ impl SimulatorClient {
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
             tokens: Arc::new(Mutex::new(HashMap::new())),
             authorization: None,
+            calls: CallPolicy::default(),
         }
     }
 
@@ -432,32 +434,41 @@ impl SimulatorClient {
         self.tokens.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// A fresh handle on the generated client (they take `&mut self`; clones share the channel).
-    fn client(&self) -> pb::simulator_client::SimulatorClient<Channel> {
-        self.inner.clone()
-    }
-
-    /// `message` as a request with the bearer token, if any.
-    fn request<T>(&self, message: T) -> Request<T> {
-        let mut request = Request::new(message);
+    /// The metadata of every call: the bearer token, if any, and the token of `session_id`,
+    /// if one is given and known.
+    fn metadata(&self, session_id: Option<&str>) -> MetadataMap {
+        let mut metadata = MetadataMap::new();
         if let Some(value) = &self.authorization {
-            request
-                .metadata_mut()
-                .insert(AUTHORIZATION_METADATA, value.clone());
+            metadata.insert(AUTHORIZATION_METADATA, value.clone());
         }
-        request
+        if let Some(id) = session_id
+            && let Some(token) = self.lock_tokens().get(id)
+        {
+            metadata.insert(SESSION_TOKEN_METADATA, token.clone());
+        }
+        metadata
     }
 
-    /// `message` as a request on `session_id`: the bearer token, if any, and the session's
-    /// token, if known.
-    fn session_request<T>(&self, session_id: &str, message: T) -> Request<T> {
-        let mut request = self.request(message);
-        if let Some(token) = self.lock_tokens().get(session_id) {
-            request
-                .metadata_mut()
-                .insert(SESSION_TOKEN_METADATA, token.clone());
-        }
-        request
+    /// Calls `rpc` on `session_id` (none for CreateSession) with the deadline and retries of
+    /// [`CallPolicy`].
+    async fn call<Req, Resp, F, Fut>(
+        &self,
+        rpc: &'static str,
+        safety: Safety,
+        session_id: Option<&str>,
+        message: Req,
+        call: F,
+    ) -> Result<Resp, Status>
+    where
+        Req: Clone,
+        F: FnMut(pb::simulator_client::SimulatorClient<Channel>, Request<Req>) -> Fut + Clone,
+        Fut: std::future::Future<Output = Result<tonic::Response<Resp>, Status>>,
+    {
+        let metadata = self.metadata(session_id);
+        self.calls
+            .unary_with_metadata(rpc, safety, &self.inner, message, metadata, call)
+            .await
+            .map(tonic::Response::into_inner)
     }
 
     /// The domain error of a failed call on `session_id`; a session the server does not have
@@ -472,18 +483,20 @@ impl SimulatorClient {
 
     /// The panorama's frames as they came over the wire.
     async fn wire_panorama(&self, session_id: &str) -> Result<Vec<pb::Frame>, CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::PanoramaRequest {
-                session_id: session_id.to_string(),
-            },
-        );
+        let message = pb::PanoramaRequest {
+            session_id: session_id.to_string(),
+        };
         let response = self
-            .client()
-            .panorama(request)
+            .call(
+                "Simulator/Panorama",
+                Safety::Idempotent,
+                Some(session_id),
+                message,
+                |mut c, r| async move { c.panorama(r).await },
+            )
             .await
             .map_err(|s| self.session_error(session_id, s))?;
-        Ok(response.into_inner().frames)
+        Ok(response.frames)
     }
 }
 
@@ -509,11 +522,15 @@ fn call_error(status: Status) -> CoreError {
 impl Simulator for SimulatorClient {
     async fn create_session(&self, spec: SessionSpec) -> Result<SessionInfo, CoreError> {
         let response = self
-            .client()
-            .create_session(self.request(pb::CreateSessionRequest::from(spec)))
+            .call(
+                "Simulator/CreateSession",
+                Safety::UnsentOnly,
+                None,
+                pb::CreateSessionRequest::from(spec),
+                |mut c, r| async move { c.create_session(r).await },
+            )
             .await
-            .map_err(call_error)?
-            .into_inner();
+            .map_err(call_error)?;
         let token = response.session_token.clone();
         let info = SessionInfo::try_from(response).map_err(|e| bad_response("CreateSession", e))?;
         if !token.is_empty() {
@@ -532,50 +549,56 @@ impl Simulator for SimulatorClient {
         session_id: &str,
         start_pose: Option<AgentPose>,
     ) -> Result<SessionInfo, CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::ResetRequest {
-                session_id: session_id.to_string(),
-                start_pose: start_pose.map(Into::into),
-            },
-        );
+        let message = pb::ResetRequest {
+            session_id: session_id.to_string(),
+            start_pose: start_pose.map(Into::into),
+        };
         let response = self
-            .client()
-            .reset(request)
+            .call(
+                "Simulator/Reset",
+                Safety::Idempotent,
+                Some(session_id),
+                message,
+                |mut c, r| async move { c.reset(r).await },
+            )
             .await
             .map_err(|s| self.session_error(session_id, s))?;
-        SessionInfo::try_from(response.into_inner()).map_err(|e| bad_response("Reset", e))
+        SessionInfo::try_from(response).map_err(|e| bad_response("Reset", e))
     }
 
     async fn step(&self, session_id: &str, action: Action) -> Result<StepOutcome, CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::StepRequest {
-                session_id: session_id.to_string(),
-                action: action_to_wire(action),
-            },
-        );
+        let message = pb::StepRequest {
+            session_id: session_id.to_string(),
+            action: action_to_wire(action),
+        };
         let response = self
-            .client()
-            .step(request)
+            .call(
+                "Simulator/Step",
+                Safety::UnsentOnly,
+                Some(session_id),
+                message,
+                |mut c, r| async move { c.step(r).await },
+            )
             .await
             .map_err(|s| self.session_error(session_id, s))?;
-        StepOutcome::try_from(response.into_inner()).map_err(|e| bad_response("Step", e))
+        StepOutcome::try_from(response).map_err(|e| bad_response("Step", e))
     }
 
     async fn observe(&self, session_id: &str) -> Result<Frame, CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::ObserveRequest {
-                session_id: session_id.to_string(),
-            },
-        );
+        let message = pb::ObserveRequest {
+            session_id: session_id.to_string(),
+        };
         let response = self
-            .client()
-            .observe(request)
+            .call(
+                "Simulator/Observe",
+                Safety::Idempotent,
+                Some(session_id),
+                message,
+                |mut c, r| async move { c.observe(r).await },
+            )
             .await
             .map_err(|s| self.session_error(session_id, s))?;
-        frame_from_wire(response.into_inner(), "frame").map_err(|e| bad_response("Observe", e))
+        frame_from_wire(response, "frame").map_err(|e| bad_response("Observe", e))
     }
 
     async fn panorama(&self, session_id: &str) -> Result<Vec<Frame>, CoreError> {
@@ -593,18 +616,20 @@ impl Simulator for SimulatorClient {
     }
 
     async fn scene_info(&self, session_id: &str) -> Result<SceneInfo, CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::GetSceneInfoRequest {
-                session_id: session_id.to_string(),
-            },
-        );
+        let message = pb::GetSceneInfoRequest {
+            session_id: session_id.to_string(),
+        };
         let response = self
-            .client()
-            .get_scene_info(request)
+            .call(
+                "Simulator/GetSceneInfo",
+                Safety::Idempotent,
+                Some(session_id),
+                message,
+                |mut c, r| async move { c.get_scene_info(r).await },
+            )
             .await
             .map_err(|s| self.session_error(session_id, s))?;
-        SceneInfo::try_from(response.into_inner()).map_err(|e| bad_response("GetSceneInfo", e))
+        SceneInfo::try_from(response).map_err(|e| bad_response("GetSceneInfo", e))
     }
 
     async fn geodesic_distance(
@@ -613,33 +638,37 @@ impl Simulator for SimulatorClient {
         from_xz: [f64; 2],
         to_xz: [f64; 2],
     ) -> Result<Option<f64>, CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::GeodesicDistanceRequest {
-                session_id: session_id.to_string(),
-                from: Some(from_xz.into()),
-                to: Some(to_xz.into()),
-            },
-        );
+        let message = pb::GeodesicDistanceRequest {
+            session_id: session_id.to_string(),
+            from: Some(from_xz.into()),
+            to: Some(to_xz.into()),
+        };
         let response = self
-            .client()
-            .geodesic_distance(request)
+            .call(
+                "Simulator/GeodesicDistance",
+                Safety::Idempotent,
+                Some(session_id),
+                message,
+                |mut c, r| async move { c.geodesic_distance(r).await },
+            )
             .await
             .map_err(|s| self.session_error(session_id, s))?;
-        Ok(response.into_inner().distance_m)
+        Ok(response.distance_m)
     }
 
     async fn close_session(&self, session_id: &str) -> Result<(), CoreError> {
-        let request = self.session_request(
-            session_id,
-            pb::CloseSessionRequest {
-                session_id: session_id.to_string(),
-            },
-        );
-        self.client()
-            .close_session(request)
-            .await
-            .map_err(|s| self.session_error(session_id, s))?;
+        let message = pb::CloseSessionRequest {
+            session_id: session_id.to_string(),
+        };
+        self.call(
+            "Simulator/CloseSession",
+            Safety::Idempotent,
+            Some(session_id),
+            message,
+            |mut c, r| async move { c.close_session(r).await },
+        )
+        .await
+        .map_err(|s| self.session_error(session_id, s))?;
         self.lock_tokens().remove(session_id);
         Ok(())
     }
