@@ -478,8 +478,8 @@ async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Re
     let http = bind("orchestrator http", &args.http_listen).await?;
     let app = rest::rest_router(manager.clone());
     spawn_rest(app, http, &ctx.api_settings, &ctx.shutdown);
-    let routes = Routes::new(episodes_service(manager.clone()))
-        .add_service(bank_info_service(identity));
+    let routes =
+        Routes::new(episodes_service(manager.clone())).add_service(bank_info_service(identity));
     let result = serve(
         "orchestrator",
         &args.listen,

@@ -1239,7 +1239,15 @@ fn run_all(containers: &[Container]) {
             String::from_utf8_lossy(&out.stderr),
             r.log()
         );
-        assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "SERVING");
+        // SERVING, then the memory bank of the services that have one.
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(said.lines().next(), Some("SERVING"), "{said}");
+        assert!(
+            said.lines()
+                .skip(1)
+                .all(|l| l.starts_with("memory bank bank-")),
+            "{said}"
+        );
         if let Some(m) = &r.metrics {
             let (status, body) = scrape(m);
             assert!(status.contains(" 200 "), "{}: /metrics: {status}", c.origin);

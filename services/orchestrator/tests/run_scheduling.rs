@@ -7,7 +7,6 @@
 
 mod run_double;
 
-use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
@@ -175,13 +174,9 @@ async fn submitters_are_a_token_hash_else_the_peer_address_else_anonymous() {
         s.store.get_run(&by_peer.run_id).await.unwrap().submitter,
         "ip:127.0.0.1"
     );
-    // REST without a token: the peer address when the router is served with connect info...
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap();
-    let app = rest_router(s.manager.clone()).into_make_service_with_connect_info::<SocketAddr>();
-    tokio::spawn(async move { axum::serve(listener, app).await });
+    // REST without a token: the peer address (every REST server of tpmddn_api gives it)...
     let response = http()
-        .post(format!("http://{addr}/v1/runs"))
+        .post(format!("http://{}/v1/runs", s.rest))
         .json(&labelled("p", 1))
         .send()
         .await
@@ -189,14 +184,23 @@ async fn submitters_are_a_token_hash_else_the_peer_address_else_anonymous() {
     let run: serde_json::Value = response.json().await.unwrap();
     let id = run["run_id"].as_str().unwrap();
     assert_eq!(s.store.get_run(id).await.unwrap().submitter, "ip:127.0.0.1");
-    // ...and anonymous when it is not.
-    let response = http()
-        .post(format!("http://{}/v1/runs", s.rest))
-        .json(&labelled("n", 1))
-        .send()
+    // ...and anonymous when no peer is known (the router called directly).
+    use tower::ServiceExt;
+    let request = axum::http::Request::post("/v1/runs")
+        .header("content-type", "application/json")
+        .body(axum::body::Body::from(
+            serde_json::to_string(&labelled("n", 1)).unwrap(),
+        ))
+        .unwrap();
+    let response = rest_router(s.manager.clone())
+        .oneshot(request)
         .await
         .unwrap();
-    let run: serde_json::Value = response.json().await.unwrap();
+    assert_eq!(response.status(), 200);
+    let body = axum::body::to_bytes(response.into_body(), 1 << 20)
+        .await
+        .unwrap();
+    let run: serde_json::Value = serde_json::from_slice(&body).unwrap();
     let id = run["run_id"].as_str().unwrap();
     assert_eq!(s.store.get_run(id).await.unwrap().submitter, "anonymous");
 }

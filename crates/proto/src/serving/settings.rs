@@ -122,6 +122,9 @@ pub fn parse_duration(text: &str) -> Result<Duration, CoreError> {
             "{text:?} is not a duration like 10m, 30s, 1h30m, 250ms or 600"
         ))
     };
+    if t.is_empty() {
+        return Err(bad());
+    }
     if let Ok(seconds) = t.parse::<f64>() {
         return Duration::try_from_secs_f64(seconds).map_err(|_| bad());
     }
