@@ -11,58 +11,14 @@
 //! And the orchestrator refuses at start a mapping service that works on another memory bank
 //! (each episode's state would be split between two banks), which `tpmddn health` names.
 
-use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+mod common;
+
+use std::process::Command;
 use std::time::{Duration, Instant};
 
+use common::{model_installed, root, start};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// A child process killed when dropped (a failing test leaves no server behind).
-struct Server(Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Starts `tpmddn serve SERVICE ARGS...` and returns it with the address it printed as
-/// `<service> listening on ADDR`.
-fn start(service: &str, args: &[&str]) -> (Server, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
-        .arg("serve")
-        .arg(service)
-        .args(args)
-        .env_remove("TPMDDN_SIMULATOR_URL")
-        .env_remove("TPMDDN_MAPPING_URL")
-        .env_remove("TPMDDN_DECISION_URL")
-        .env_remove("TPMDDN_PLANNER_URL")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("the binary starts");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let prefix = format!("{service} listening on ");
-    let addr = loop {
-        let line = lines
-            .next()
-            .expect("the service prints its address")
-            .expect("stdout is text");
-        if let Some(a) = line.strip_prefix(&prefix) {
-            break a.to_string();
-        }
-    };
-    std::thread::spawn(move || for _ in lines {});
-    (Server(child), addr)
-}
 
 async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &str) -> pb::Run {
     client
@@ -77,13 +33,7 @@ async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_run_survives_the_mapping_service_killed_and_restarted() {
-    let model = tpmddn_decision::default_model_dir();
-    if let Err(e) = tpmddn_decision::ModelFiles::in_dir(&model) {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must install the embedding model: {e}"
-        );
-        eprintln!("SKIPPED: the embedding model is not installed ({e})");
+    if !model_installed() {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");

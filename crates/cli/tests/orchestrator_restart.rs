@@ -6,24 +6,20 @@
 //! Needs the embedded reasoner's model files (AWMSystem runs in process); without them the
 //! test says so and skips, except under CI where that is a failure.
 
-use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+mod common;
+
 use std::time::{Duration, Instant};
 
+use common::{Server, model_installed, root};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 /// Starts the orchestrator on `db_url` and returns it with its gRPC address.
-fn start(db_url: &str) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tpmddn"))
-        .args([
-            "serve",
-            "orchestrator",
+fn start(db_url: &str) -> (Server, String) {
+    let data = root().join("data/tpmddn-v1");
+    let (server, addr) = common::start(
+        "orchestrator",
+        &[
             "--listen",
             "127.0.0.1:0",
             "--http-listen",
@@ -31,30 +27,10 @@ fn start(db_url: &str) -> (Child, String) {
             "--database-url",
             db_url,
             "--data",
-        ])
-        .arg(root().join("data/tpmddn-v1"))
-        .env_remove("TPMDDN_SIMULATOR_URL")
-        .env_remove("TPMDDN_MAPPING_URL")
-        .env_remove("TPMDDN_DECISION_URL")
-        .env_remove("TPMDDN_PLANNER_URL")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("the binary starts");
-    let stdout = child.stdout.take().expect("stdout");
-    let mut lines = BufReader::new(stdout).lines();
-    let addr = loop {
-        let line = lines
-            .next()
-            .expect("the orchestrator prints its address")
-            .expect("stdout is text");
-        if let Some(a) = line.strip_prefix("orchestrator listening on ") {
-            break format!("http://{a}");
-        }
-    };
-    // Keep draining stdout so the child never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    (child, addr)
+            data.to_str().expect("a UTF-8 path"),
+        ],
+    );
+    (server, format!("http://{addr}"))
 }
 
 async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &str) -> pb::Run {
@@ -70,13 +46,7 @@ async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_killed_orchestrator_resumes_its_run_and_loses_nothing() {
-    let model = tpmddn_decision::default_model_dir();
-    if let Err(e) = tpmddn_decision::ModelFiles::in_dir(&model) {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must install the embedding model: {e}"
-        );
-        eprintln!("SKIPPED: the embedding model is not installed ({e})");
+    if !model_installed() {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
@@ -114,14 +84,14 @@ async fn a_killed_orchestrator_resumes_its_run_and_loses_nothing() {
         assert!(Instant::now() < deadline, "no episode ended within 300 s");
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
-    first.kill().expect("SIGKILL");
-    let _ = first.wait();
+    first.0.kill().expect("SIGKILL");
+    let _ = first.0.wait();
     assert!(
         before.episodes_done < episodes,
         "the run ended before the kill; nothing to resume"
     );
 
-    let (mut second, addr) = start(&db_url);
+    let (_second, addr) = start(&db_url);
     let mut client = EpisodesClient::connect(addr).await.expect("client");
     let deadline = Instant::now() + Duration::from_secs(600);
     let after = loop {
@@ -185,6 +155,4 @@ async fn a_killed_orchestrator_resumes_its_run_and_loses_nothing() {
         .expect("resubmitted")
         .into_inner();
     assert_eq!(again.run_id, run.run_id);
-    let _ = second.kill();
-    let _ = second.wait();
 }

@@ -9,6 +9,9 @@ use tpmddn_bench::agents::{Decision, HouseSource, ReplayAgent};
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::eval::{EvalReport, EvalSettings, Evaluator};
 use tpmddn_core::leaderboard::{EpisodeActions, ReplayStep, SubmissionRequest};
+use tpmddn_core::limits::{
+    MAX_EPISODE_IDS, MAX_ID_BYTES, MAX_LABEL_BYTES, MAX_TEXT_BYTES, check_items, check_len,
+};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::{Action, CoreError};
 
@@ -52,7 +55,9 @@ impl Replayer {
     }
 
     /// `request` checked against the dataset, as it will be stored: participant and method
-    /// given, a known split, known episode ids each at most once, a declared subtask only on
+    /// given, every text within its bound (`tpmddn_core::limits`: participant and method
+    /// [`MAX_LABEL_BYTES`], description [`MAX_TEXT_BYTES`]; at most [`MAX_EPISODE_IDS`]
+    /// episodes), a known split, known episode ids each at most once, a declared subtask only on
     /// `Done` and within the episode's subtasks. Actions beyond an episode's step budget are
     /// dropped (they would never be replayed); a declared subtask on another action is
     /// dropped too. The message of an error names the offending field and value.
@@ -64,6 +69,11 @@ impl Replayer {
         if request.participant.is_empty() {
             return Err(CoreError::invalid_argument("participant is required"));
         }
+        check_len("participant", &request.participant, MAX_LABEL_BYTES)?;
+        check_len("method", &request.method, MAX_LABEL_BYTES)?;
+        check_len("description", &request.description, MAX_TEXT_BYTES)?;
+        check_len("split", &request.split, MAX_ID_BYTES)?;
+        check_items("episodes", request.episodes.len(), MAX_EPISODE_IDS)?;
         if request.method.is_empty() {
             return Err(CoreError::invalid_argument("method is required"));
         }

@@ -547,6 +547,20 @@ async fn bad_submissions_are_invalid_argument_naming_the_problem_on_grpc_and_res
     b["method"] = "".into();
     cases.push(("no method", b, vec!["method".into()]));
     let mut b = good();
+    b["participant"] = "p".repeat(300).into();
+    cases.push((
+        "participant too long",
+        b,
+        vec!["participant: at most 256 bytes, got 300".into()],
+    ));
+    let mut b = good();
+    b["method"] = "m".repeat(5000).into();
+    cases.push((
+        "method too long",
+        b,
+        vec!["method: at most 256 bytes".into()],
+    ));
+    let mut b = good();
     b["episodes"][0]["steps"][1] = serde_json::json!({"action": "Done", "subtask_index": 9});
     cases.push((
         "declared subtask out of range",
