@@ -12,6 +12,7 @@ work=$(mktemp -d)
 pids=()
 cleanup() {
   for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+  for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -19,24 +20,30 @@ trap cleanup EXIT
 python3 -m venv "$work/venv"
 "$work/venv/bin/pip" install --quiet --disable-pip-version-check schemathesis==4.32.5
 
-# start NAME ARGS...: runs `tpmddn serve NAME ARGS...`, waits for its REST address.
+# start NAME ARGS...: runs `tpmddn serve NAME ARGS...` in the background (its pid joins
+# `pids`, so the EXIT trap stops it) and waits for its REST address, left in `addr`. Not run in
+# a subshell: the pid must reach this shell's `pids`.
 start() {
   local name=$1; shift
   "$bin" serve "$name" --listen 127.0.0.1:0 --http-listen 127.0.0.1:0 \
     --database-url "sqlite://$work/$name.db?mode=rwc" "$@" >"$work/$name.out" 2>"$work/$name.err" &
-  pids+=($!)
+  local pid=$!
+  pids+=("$pid")
+  addr=""
   for _ in $(seq 1 600); do
     addr=$(sed -n "s/^$name http listening on //p" "$work/$name.out")
-    [ -n "$addr" ] && { echo "$addr"; return 0; }
-    kill -0 "${pids[-1]}" 2>/dev/null || { cat "$work/$name.err" >&2; return 1; }
+    [ -n "$addr" ] && return 0
+    kill -0 "$pid" 2>/dev/null || { cat "$work/$name.err" >&2; return 1; }
     sleep 0.1
   done
   echo "schemathesis.sh: $name did not start" >&2
   return 1
 }
 
-orchestrator=$(start orchestrator --run-workers 1)
-leaderboard=$(start leaderboard)
+start orchestrator --run-workers 1
+orchestrator=$addr
+start leaderboard
+leaderboard=$addr
 for api in "orchestrator $orchestrator" "leaderboard $leaderboard"; do
   set -- $api
   echo "-- $1 (http://$2)"
