@@ -23,7 +23,7 @@ pub use body::JsonBody;
 pub use error::{ApiError, ErrorView, no_such_route};
 pub use ids::{fresh_id, rfc3339, timestamp};
 pub use serve::{
-    guard_rest_router, serve_rest, serve_rest_with, spawn_api_on_loopback, spawn_rest_on_loopback,
+    guard_rest_router, serve_rest_with, spawn_api_on_loopback, spawn_rest_on_loopback,
     spawn_rest_on_loopback_with,
 };
 pub use views::{EpisodeRecordView, MetricsView, metrics_to_wire, record_to_wire};

@@ -12,7 +12,6 @@
 //!
 //! Every request carries its peer's address as axum's `ConnectInfo<SocketAddr>`.
 
-use std::future::Future;
 use std::net::SocketAddr;
 use std::time::Duration;
 
@@ -25,6 +24,7 @@ use hyper_util::rt::{TokioIo, TokioTimer};
 use hyper_util::server::graceful::GracefulShutdown;
 use hyper_util::service::TowerToHyperService;
 use tokio::net::TcpListener;
+use tokio_stream::StreamExt;
 use tower::{BoxError, ServiceExt};
 use tpmddn_core::CoreError;
 use tpmddn_proto::serving::connections::ConnectionCap;
@@ -100,23 +100,6 @@ pub fn guard_rest_router(router: Router, settings: &ServeSettings) -> Router {
     ))
 }
 
-/// Serves `router` on `listener` with the default API settings ([`ServeSettings::api`]) until
-/// `shutdown` completes. Bind the listener first (port 0 in tests) and read its address
-/// before calling this.
-pub async fn serve_rest(
-    router: Router,
-    listener: TcpListener,
-    shutdown: impl Future<Output = ()> + Send + 'static,
-) -> std::io::Result<()> {
-    let signal = Shutdown::new();
-    let trigger = signal.clone();
-    tokio::spawn(async move {
-        shutdown.await;
-        trigger.trigger();
-    });
-    serve_rest_with(router, listener, &ServeSettings::api(), &signal).await
-}
-
 /// Serves `router` on `listener` behind every guard of `settings` until `shutdown` is
 /// triggered; then stops accepting, lets requests in flight finish for up to
 /// `settings.shutdown_grace` (open event streams are cut when it ends), and returns.
@@ -134,22 +117,20 @@ pub async fn serve_rest_with(
         .timer(TokioTimer::new())
         .header_read_timeout(settings.header_read_timeout)
         .keep_alive(true);
+    let mut incoming = Box::pin(cap.incoming(listener));
     let stop = shutdown.wait();
     tokio::pin!(stop);
     loop {
-        let (stream, peer) = tokio::select! {
-            accepted = listener.accept() => match accepted {
-                Ok(accepted) => accepted,
-                Err(e) => {
-                    tracing::warn!(error = %e, "accepting a connection failed");
-                    tokio::time::sleep(Duration::from_millis(50)).await;
-                    continue;
-                }
+        let stream = tokio::select! {
+            next = incoming.next() => match next {
+                Some(Ok(stream)) => stream,
+                // Logged by the stream, which paused.
+                Some(Err(_)) => continue,
+                None => break,
             },
             () = &mut stop => break,
         };
-        let _ = stream.set_nodelay(true);
-        let Some(stream) = cap.admit(stream) else {
+        let Ok(peer) = stream.peer_addr() else {
             continue;
         };
         let service =
@@ -168,7 +149,8 @@ pub async fn serve_rest_with(
             }
         });
     }
-    drop(listener);
+    // Dropping the stream closes the listener.
+    drop(incoming);
     tokio::select! {
         () = graceful.shutdown() => {}
         () = tokio::time::sleep(settings.shutdown_grace) => {

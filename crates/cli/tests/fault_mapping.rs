@@ -16,20 +16,9 @@ mod common;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{model_installed, root, start};
+use common::{model_installed, root, run_state, start};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
-
-async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &str) -> pb::Run {
-    client
-        .get_run(pb::GetRunRequest {
-            run_id: id.into(),
-            include_episodes: true,
-        })
-        .await
-        .expect("get run")
-        .into_inner()
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_run_survives_the_mapping_service_killed_and_restarted() {

@@ -10,7 +10,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{Server, model_installed, root};
+use common::{Server, model_installed, root, run_state};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 
@@ -31,17 +31,6 @@ fn start(db_url: &str) -> (Server, String) {
         ],
     );
     (server, format!("http://{addr}"))
-}
-
-async fn run_state(client: &mut EpisodesClient<tonic::transport::Channel>, id: &str) -> pb::Run {
-    client
-        .get_run(pb::GetRunRequest {
-            run_id: id.into(),
-            include_episodes: true,
-        })
-        .await
-        .expect("get run")
-        .into_inner()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

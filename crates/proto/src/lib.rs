@@ -72,8 +72,8 @@ pub const SIMULATOR_SERVICE_NAME: &str = v1::simulator_server::SERVICE_NAME;
 
 pub use client::grpc_endpoint;
 pub use server::{
-    ServeError, grpc_router, grpc_router_with, grpc_server, grpc_server_with, serve_router,
-    serve_router_with, serve_simulator, simulator_router,
+    ServeError, grpc_router, grpc_router_with, grpc_server_with, serve_router, serve_router_with,
+    serve_simulator, simulator_router,
 };
 pub use serving::{ServeSettings, Shutdown};
 pub use simulator::{SimulatorClient, SimulatorGrpc, simulator_service};

@@ -33,12 +33,6 @@ pub enum ServeError {
     Transport(#[from] tonic::transport::Error),
 }
 
-/// A tonic server builder with this crate's HTTP/2 settings (larger flow-control windows for
-/// panoramas, TCP_NODELAY) and the default [`ServeSettings`]' request timeout.
-pub fn grpc_server() -> Server {
-    grpc_server_with(&ServeSettings::default())
-}
-
 /// A tonic server builder with this crate's HTTP/2 settings and `settings`' request timeout
 /// (a caller's shorter `grpc-timeout` wins; an expired call ends `CANCELLED`, as tonic
 /// answers), with HTTP/2 keep-alive pings that close connections whose peer is gone, and

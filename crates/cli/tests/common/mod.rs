@@ -81,3 +81,18 @@ pub fn model_installed() -> bool {
         }
     }
 }
+
+/// Run `id` as the episodes API reports it now, with its episode records.
+pub async fn run_state(
+    client: &mut tpmddn_proto::v1::episodes_client::EpisodesClient<tonic::transport::Channel>,
+    id: &str,
+) -> tpmddn_proto::v1::Run {
+    client
+        .get_run(tpmddn_proto::v1::GetRunRequest {
+            run_id: id.into(),
+            include_episodes: true,
+        })
+        .await
+        .expect("get run")
+        .into_inner()
+}

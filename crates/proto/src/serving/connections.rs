@@ -12,7 +12,8 @@ use std::task::{Context, Poll};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
-use tokio_stream::Stream;
+use tokio_stream::wrappers::TcpListenerStream;
+use tokio_stream::{Stream, StreamExt};
 use tonic::transport::server::{Connected, TcpConnectInfo};
 
 /// An accepted connection holding its permit of the cap; the permit is given back when the
@@ -47,11 +48,6 @@ impl ConnectionCap {
         }
     }
 
-    /// Connections open now.
-    pub fn open(&self) -> usize {
-        self.max - self.permits.available_permits()
-    }
-
     /// `stream` with a permit, or `None` (and the stream closed) when the cap is reached.
     pub fn admit(&self, stream: TcpStream) -> Option<CappedStream> {
         match Arc::clone(&self.permits).try_acquire_owned() {
@@ -69,44 +65,27 @@ impl ConnectionCap {
         }
     }
 
-    /// Accepts connections from `listener` forever, with TCP_NODELAY, as a stream of capped
-    /// connections for tonic's `serve_with_incoming_shutdown`. A failed accept (out of file
-    /// descriptors, say) is logged and retried after a short pause, never ends the stream.
+    /// The connections accepted from `listener`, with TCP_NODELAY, each holding a permit (those
+    /// over the cap are closed and left out): what tonic's `serve_with_incoming_shutdown` and
+    /// the REST accept loop serve. A failed accept (out of file descriptors, say) is logged
+    /// and passed on after a short pause, so that it neither ends the stream nor spins.
     pub fn incoming(self, listener: TcpListener) -> impl Stream<Item = io::Result<CappedStream>> {
-        async_stream(listener, self)
-    }
-}
-
-fn async_stream(
-    listener: TcpListener,
-    cap: ConnectionCap,
-) -> impl Stream<Item = io::Result<CappedStream>> {
-    tokio_stream::wrappers::ReceiverStream::new({
-        let (tx, rx) = tokio::sync::mpsc::channel(16);
-        tokio::spawn(async move {
-            loop {
-                let accepted = tokio::select! {
-                    accepted = listener.accept() => accepted,
-                    () = tx.closed() => return,
-                };
-                match accepted {
-                    Ok((stream, _)) => {
-                        let _ = stream.set_nodelay(true);
-                        if let Some(capped) = cap.admit(stream)
-                            && tx.send(Ok(capped)).await.is_err()
-                        {
-                            return;
-                        }
-                    }
-                    Err(e) => {
-                        tracing::warn!(error = %e, "accepting a connection failed");
-                        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
-                    }
+        TcpListenerStream::new(listener)
+            .then(|accepted| async move {
+                if let Err(e) = &accepted {
+                    tracing::warn!(error = %e, "accepting a connection failed");
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
                 }
-            }
-        });
-        rx
-    })
+                accepted
+            })
+            .filter_map(move |accepted| match accepted {
+                Ok(stream) => {
+                    let _ = stream.set_nodelay(true);
+                    self.admit(stream).map(Ok)
+                }
+                Err(e) => Some(Err(e)),
+            })
+    }
 }
 
 impl Connected for CappedStream {

@@ -106,10 +106,16 @@ impl TokenRateLimitLayer {
     }
 }
 
-/// The token of an `authorization: Bearer TOKEN` header, if any.
+/// The token of an `authorization: Bearer TOKEN` header, if any ([`bearer_token_of`]).
 pub fn bearer_token(headers: &http::HeaderMap) -> Option<&str> {
-    let value = headers.get(http::header::AUTHORIZATION)?.to_str().ok()?;
-    let (scheme, token) = value.split_once(' ')?;
+    bearer_token_of(headers.get(http::header::AUTHORIZATION)?.to_str().ok()?)
+}
+
+/// The token of an `authorization` value `Bearer TOKEN` (the scheme in any case, spaces
+/// around the token ignored); `None` for any other value. Every reader of bearer tokens
+/// (rate limits, the simulator's callers, the run queue's submitters) reads them with this.
+pub fn bearer_token_of(value: &str) -> Option<&str> {
+    let (scheme, token) = value.trim().split_once(' ')?;
     let token = token.trim();
     (scheme.eq_ignore_ascii_case("bearer") && !token.is_empty()).then_some(token)
 }

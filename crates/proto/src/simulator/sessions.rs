@@ -149,11 +149,8 @@ impl Caller {
             )
         };
         let text = value.to_str().map_err(|_| unauthenticated())?;
-        let (scheme, token) = text.split_once(' ').ok_or_else(unauthenticated)?;
-        let token = token.trim();
-        if !scheme.eq_ignore_ascii_case("bearer") || token.is_empty() {
-            return Err(unauthenticated());
-        }
+        let token =
+            crate::serving::rate_limit::bearer_token_of(text).ok_or_else(unauthenticated)?;
         limits::check_len("authorization bearer token", token, MAX_BEARER_TOKEN_BYTES)?;
         Ok(Caller::Bearer(token.to_string()))
     }

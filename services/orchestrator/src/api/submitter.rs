@@ -10,6 +10,7 @@ use std::fmt;
 use std::net::IpAddr;
 
 use sha2::{Digest, Sha256};
+use tpmddn_proto::serving::rate_limit::bearer_token_of;
 
 /// A submitter's key: `token:<32 hex digits>`, `ip:<address>` or `anonymous` (at most 64
 /// bytes).
@@ -25,7 +26,10 @@ impl Submitter {
     /// (IPv4-mapped IPv6 addresses as IPv4), then `anonymous`. An `authorization` value that is
     /// not `Bearer TOKEN` (scheme case-insensitive, non-empty token) is ignored.
     pub fn of(authorization: Option<&[u8]>, peer: Option<IpAddr>) -> Submitter {
-        if let Some(token) = authorization.and_then(bearer_token) {
+        let token = authorization
+            .and_then(|value| std::str::from_utf8(value).ok())
+            .and_then(bearer_token_of);
+        if let Some(token) = token {
             let digest = Sha256::digest(token);
             let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
             return Submitter(format!("token:{hex}"));
@@ -61,17 +65,6 @@ impl fmt::Display for Submitter {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.0)
     }
-}
-
-/// The token of `Bearer TOKEN` (surrounding spaces ignored).
-fn bearer_token(value: &[u8]) -> Option<&[u8]> {
-    let value = value.trim_ascii();
-    let (scheme, token) = value.split_at_checked(6)?;
-    if !scheme.eq_ignore_ascii_case(b"bearer") {
-        return None;
-    }
-    let token = token.strip_prefix(b" ")?.trim_ascii();
-    (!token.is_empty()).then_some(token)
 }
 
 #[cfg(test)]
