@@ -539,7 +539,7 @@ pub struct ReasonerCall {
     pub answer: Option<String>,
     /// The failure, when the call failed or its answer was rejected.
     pub error: Option<String>,
-    /// The kind of that failure (an [`ErrorKind`](crate::ErrorKind) name such as
+    /// The kind of that failure (an [`ErrorKind`] name such as
     /// `DeadlineExceeded`).
     pub error_kind: Option<String>,
     /// 1 for the first attempt of a call, 2 for its first retry...

@@ -1,7 +1,7 @@
 //! TP-MDDN domain types and ports.
 //!
 //! Everything here is transport- and storage-free: the service crates implement the ports
-//! (traits) defined in [`ports`], and `tpmddn-proto` adapts any implementation to gRPC.
+//! (traits) listed in [`ports`], and `tpmddn-proto` adapts any implementation to gRPC.
 //!
 //! Conventions (AI2-THOR's): world frame with y up and the floor in the x–z plane, left-handed
 //! like Unity (x right, y up, z forward); lengths in metres; yaw is the rotation about +y in
@@ -14,6 +14,7 @@ pub mod error;
 pub mod frame;
 pub mod leaderboard;
 pub mod limits;
+pub mod mapped_grid;
 pub mod memory;
 pub mod panorama;
 pub mod perception;

@@ -1,4 +1,28 @@
-//! The ports (traits) that services implement and the orchestrator talks to.
+//! The ports (traits) that services implement and the orchestrator talks to, all in one list.
+//!
+//! The simulator's ports are defined here; every other port lives beside the types it speaks
+//! of and is re-exported below, so `tpmddn_core::ports` names them all:
+//!
+//! | port | what it is | defined in |
+//! | --- | --- | --- |
+//! | [`Simulator`], [`EpisodeResolver`] | the homes, sessions, frames; episode ids to runnable episodes | here |
+//! | [`Mapper`], [`Detector`] | MASMap; a detector of objects in a frame | [`crate::perception`] |
+//! | [`Reasoner`] ([`BreakLlm`], [`LocateLlm`], [`StatusMllm`]), [`CallLog`], [`ResponseCache`], [`EpisodeContextSource`] | the decision modules and what they keep | [`crate::decision`] |
+//! | [`Planner`], [`Policy`] | affordance map, A*, corrector; the fast-tempo policy | [`crate::planning`] |
+//! | [`MemoryBank`] ([`EpisodeMemory`], [`ObjectMemory`], [`TargetMemory`], [`TrajectoryMemory`], [`ReasonerMemory`]) | an episode's state, shared by the services | [`crate::memory`] |
+//! | [`RunStore`] | the episodes API's runs | [`crate::runs`] |
+//! | [`SubmissionStore`] | the leaderboard's submissions | [`crate::leaderboard`] |
+
+pub use crate::decision::{
+    BreakLlm, CallLog, EpisodeContextSource, LocateLlm, Reasoner, ResponseCache, StatusMllm,
+};
+pub use crate::leaderboard::SubmissionStore;
+pub use crate::memory::{
+    EpisodeMemory, MemoryBank, ObjectMemory, ReasonerMemory, TargetMemory, TrajectoryMemory,
+};
+pub use crate::perception::{Detector, Mapper};
+pub use crate::planning::{Planner, Policy};
+pub use crate::runs::RunStore;
 
 use async_trait::async_trait;
 

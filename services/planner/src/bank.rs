@@ -2,7 +2,7 @@
 //!
 //! [`MappedPlanner`] wraps [`AffordancePlanner`] with a [`Mapper`] (in process over the memory
 //! bank, or a gRPC client of the mapping service): a plan or correct request without an inline
-//! grid is planned on the episode's MASMap grids ([`crate::mapped::planning_grid_from_mapped`]),
+//! grid is planned on the episode's MASMap grids ([`tpmddn_core::mapped_grid::planning_grid_from_mapped`]),
 //! with the failures in the request's history marked on it as the corrector marks them, so a
 //! stateless planner replica gives the same answer as one that kept the marked grid. A request
 //! with a grid is planned on that grid.
@@ -11,13 +11,13 @@ use std::sync::Arc;
 
 use async_trait::async_trait;
 use tpmddn_core::CoreError;
-use tpmddn_core::perception::{GridLayer, Mapper};
+use tpmddn_core::mapped_grid::{mark_failures, planning_grid_from_mapped};
+use tpmddn_core::perception::{Grid, GridLayer, Mapper};
 use tpmddn_core::planning::{
     CorrectRequest, CorrectResponse, FailureEvent, PlanOutcome, PlanRequest, Planner,
     PlannerSettings, PlanningGrid,
 };
 
-use crate::mapped::planning_grid_with_failures;
 use crate::planner::AffordancePlanner;
 
 /// The affordance planner over the episode grids a [`Mapper`] serves.
@@ -50,6 +50,20 @@ impl MappedPlanner {
             .await?;
         planning_grid_with_failures(&grids, history, settings)
     }
+}
+
+/// [`planning_grid_from_mapped`] with the failures of `history` marked on it as the Adaptive
+/// Error Corrector marks them (what they revealed stays on every later grid of the episode).
+fn planning_grid_with_failures(
+    grids: &[Grid],
+    history: &[FailureEvent],
+    settings: &PlannerSettings,
+) -> Result<Option<PlanningGrid>, CoreError> {
+    let mut grid = planning_grid_from_mapped(grids)?;
+    if let Some(g) = grid.as_mut() {
+        mark_failures(g, history, settings);
+    }
+    Ok(grid)
 }
 
 #[async_trait]
@@ -163,9 +177,7 @@ mod tests {
             asked: Mutex::new(Vec::new()),
         });
         let planner = MappedPlanner::new(mapper.clone());
-        let inline = crate::mapped::planning_grid_from_mapped(&room())
-            .ok()
-            .flatten();
+        let inline = planning_grid_from_mapped(&room()).ok().flatten();
         let from_bank = planner.plan(request("e1", None)).await.expect("plans");
         let direct = AffordancePlanner
             .plan(request("e1", inline))

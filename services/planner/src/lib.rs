@@ -13,7 +13,7 @@
 //! * [`policy::DetectionPolicy`]: the fast-tempo specialist policy behind the `Policy` port — a
 //!   stand-in for the paper's pretrained DDN network, over ground-truth detections.
 //! * [`ground_truth`]: the planner's grid from the simulator's ground truth (until MASMap's
-//!   grids are used), [`mapped`]: the planner's grid from MASMap's grids, and [`picture`]: PNGs of plans like the paper's Figure 2.
+//!   grids are used; MASMap's grids become the planner's in `tpmddn_core::mapped_grid`), and [`picture`]: PNGs of plans like the paper's Figure 2.
 //!
 //! Everything here is synchronous, CPU-only and free of IO. Frames and units: the AI2-THOR
 //! world frame (floor x–z, metres; yaw in degrees, 0 faces +z, 90 faces +x).
@@ -26,7 +26,6 @@ pub mod corrector;
 pub mod edt;
 pub mod execute;
 pub mod ground_truth;
-pub mod mapped;
 pub mod motion;
 pub mod picture;
 pub mod planner;
@@ -36,6 +35,5 @@ pub mod tasks;
 
 pub use affordance::AffordanceMap;
 pub use bank::MappedPlanner;
-pub use mapped::planning_grid_from_mapped;
 pub use planner::{AffordancePlanner, CorrectReport, PlanReport, Sampling};
 pub use policy::{DetectionPolicy, POLICY_NAME, PolicySettings};

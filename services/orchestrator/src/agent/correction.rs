@@ -4,6 +4,7 @@
 use tpmddn_bench::agents::Sensors;
 use tpmddn_bench::error::BenchError;
 use tpmddn_core::ActionFeedback;
+use tpmddn_core::mapped_grid::mark_failure;
 use tpmddn_core::memory::{TargetFeedback, TrajectoryStep};
 use tpmddn_core::planning::{CorrectOutcome, CorrectRequest, Correction, FailureEvent};
 
@@ -70,7 +71,7 @@ impl TempoAgent {
         };
         let before = grid.clone();
         if self.settings.planner.block_correct || self.settings.planner.beyond_correct {
-            tpmddn_planner::corrector::mark_failure(
+            mark_failure(
                 grid,
                 &failure.pose,
                 failure.action,

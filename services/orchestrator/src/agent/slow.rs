@@ -8,6 +8,7 @@ use tpmddn_bench::error::BenchError;
 use tpmddn_core::decision::{
     Exclusion, LocateDecision, LocateRequest, loop_exclusions, merge_exclusions,
 };
+use tpmddn_core::mapped_grid::{mark_failures, planning_grid_from_mapped};
 use tpmddn_core::memory::TargetFeedback;
 use tpmddn_core::perception::GridLayer;
 use tpmddn_core::planning::{
@@ -54,7 +55,7 @@ impl TempoAgent {
             )
             .await
             .map_err(err)?;
-        let mut grid = tpmddn_planner::planning_grid_from_mapped(&grids).map_err(err)?;
+        let mut grid = planning_grid_from_mapped(&grids).map_err(err)?;
         if let Some(g) = grid.as_mut() {
             // The floor round the places the agent stood is below its camera's view: unseen
             // but not an obstacle as far as the agent knows (the corrector handles surprises).
@@ -65,7 +66,7 @@ impl TempoAgent {
             }
             fill_unknown_near(g, &stood, self.settings.blind_radius_m);
             // What earlier failures revealed stays marked (the corrector's marks), last.
-            tpmddn_planner::mapped::mark_failures(g, &self.failures, &self.settings.planner);
+            mark_failures(g, &self.failures, &self.settings.planner);
         }
         self.grid = grid;
         Ok(())
