@@ -26,7 +26,7 @@ use tpmddn_core::{Action, AgentPose, CoreError};
 use tpmddn_simulator::catalogue::AssetSplit;
 use tpmddn_simulator::engine::PreparedHouse;
 
-use crate::agent::{AgentSettings, Services, TempoAgent, TempoStats, Variant};
+use crate::agent::{AgentSettings, Services, TempoStats, Variant, method_agent};
 use crate::executor::{
     Capabilities, CustomEpisode, EpisodeEvent, EpisodeRun, EpisodeSelection, NamedOption,
     RunExecutor, RunSpec, StepRecord, Tempo, TopDownPicture,
@@ -415,26 +415,26 @@ impl Executor {
             }
             _ => {
                 let settings = self.agent_settings(spec, repeat);
-                let mut agent =
-                    TempoAgent::new(spec.method.name(), self.services.clone(), settings);
+                let mut agent = method_agent(spec.method.name(), self.services.clone(), settings);
                 agent.set_events(events);
                 let mut record = evaluator
-                    .run_episode(&mut agent, episode, repeat)
+                    .run_episode(agent.as_mut(), episode, repeat)
                     .await
                     .map_err(bench_error)?;
                 record.agent = spec.method.name().to_string();
+                let log = agent.log();
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
-                        subtasks: agent.subtasks().to_vec(),
-                        steps: agent.steps().to_vec(),
-                        status_events: agent.judgements().to_vec(),
-                        targets: agent.targets().to_vec(),
-                        usage: agent.usage().clone(),
-                        slow_tempo_s: agent.stats().slow_s,
-                        fast_tempo_s: agent.stats().fast_s,
+                        subtasks: log.subtasks().to_vec(),
+                        steps: log.steps().to_vec(),
+                        status_events: log.judgements().to_vec(),
+                        targets: log.targets().to_vec(),
+                        usage: log.usage().clone(),
+                        slow_tempo_s: log.stats().slow_s,
+                        fast_tempo_s: log.stats().fast_s,
                     },
-                    stats: agent.stats().clone(),
+                    stats: log.stats().clone(),
                 })
             }
         }

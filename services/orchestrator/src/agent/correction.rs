@@ -5,12 +5,12 @@ use tpmddn_bench::agents::Sensors;
 use tpmddn_bench::error::BenchError;
 use tpmddn_core::ActionFeedback;
 use tpmddn_core::mapped_grid::mark_failure;
-use tpmddn_core::memory::{TargetFeedback, TrajectoryStep};
+use tpmddn_core::memory::TargetFeedback;
 use tpmddn_core::planning::{CorrectOutcome, CorrectRequest, Correction, FailureEvent};
 
 use super::target::Mode;
 use super::{TempoAgent, Variant, err};
-use crate::executor::{EpisodeEvent, StepRecord, Tempo};
+use crate::executor::Tempo;
 
 impl TempoAgent {
     /// Handles the outcome of the previous action (trajectory, corrector).
@@ -18,40 +18,11 @@ impl TempoAgent {
         &mut self,
         sensors: &Sensors<'_>,
     ) -> Result<(), BenchError> {
-        let (Some(last), Some((action, tempo, subtask))) = (&sensors.last, self.last_choice) else {
+        let Some(record) = self.log.record_outcome(&self.services, sensors).await? else {
             return Ok(());
         };
-        let record = StepRecord {
-            step: sensors.steps,
-            action,
-            feedback: last.feedback,
-            pose: sensors.pose,
-            tempo,
-            subtask_index: subtask,
-        };
-        if self.steps.last().is_some_and(|s| s.step == record.step) {
-            return Ok(());
-        }
-        self.steps.push(record);
-        self.services
-            .bank
-            .record_step(
-                &self.episode_key,
-                TrajectoryStep {
-                    step: record.step,
-                    action,
-                    feedback: last.feedback,
-                    pose: sensors.pose,
-                },
-            )
-            .await
-            .map_err(err)?;
-        self.emit(EpisodeEvent::Step {
-            episode_id: self.dataset_episode.clone(),
-            repeat: self.repeat,
-            step: record,
-        });
-        if last.feedback == ActionFeedback::Success || tempo != Tempo::Slow {
+        let (action, tempo) = (record.action, record.tempo);
+        if record.feedback == ActionFeedback::Success || tempo != Tempo::Slow {
             return Ok(());
         }
         let Mode::Slow { .. } = self.mode else {
@@ -63,7 +34,7 @@ impl TempoAgent {
         let failure = FailureEvent {
             pose: sensors.pose,
             action,
-            feedback: last.feedback,
+            feedback: record.feedback,
             step: sensors.steps,
         };
         let Some(grid) = self.grid.as_mut() else {
@@ -80,10 +51,10 @@ impl TempoAgent {
             );
         }
         let request = CorrectRequest {
-            episode_id: self.episode_key.clone(),
+            episode_id: self.log.episode_key.clone(),
             pose: sensors.pose,
             failed_action: action,
-            feedback: last.feedback,
+            feedback: record.feedback,
             target: target.plan_target(),
             settings: self.settings.planner,
             history: self.failures.clone(),
@@ -94,7 +65,7 @@ impl TempoAgent {
             // No corrector: the next step replans anyway.
             return Ok(());
         }
-        self.stats.corrections += 1;
+        self.log.stats.corrections += 1;
         let response = self.services.planner.correct(request).await.map_err(err)?;
         match (response.correction, response.outcome) {
             (Correction::Disabled, _) | (_, None) => {}
@@ -114,13 +85,13 @@ impl TempoAgent {
                 self.mode = Mode::Idle;
             }
             (_, Some(CorrectOutcome::Loop(l))) => {
-                let feedback = TargetFeedback::from(last.feedback);
-                tracing::debug!(episode = %self.episode_key, "loop: {}", l.detail);
+                let feedback = TargetFeedback::from(record.feedback);
+                tracing::debug!(episode = %self.log.episode_key, "loop: {}", l.detail);
                 self.end_target(feedback, sensors.steps).await?;
             }
             (_, Some(CorrectOutcome::NoPath(n))) => {
                 let _ = n;
-                self.end_target(TargetFeedback::from(last.feedback), sensors.steps)
+                self.end_target(TargetFeedback::from(record.feedback), sensors.steps)
                     .await?;
             }
         }

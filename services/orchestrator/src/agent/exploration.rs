@@ -180,7 +180,7 @@ pub(super) fn near_failed(failed: &[[f64; 2]], p: [f64; 2]) -> bool {
 /// [`EXPLORE_GAIN_RADIUS_M`]), near, and away from earlier exploration targets (and not near
 /// one that failed: [`EXPLORE_FAILED_RADIUS_M`]). Frontiers are
 /// judged by their path over known floor from the agent's cell (at least 1 m; those not joined
-/// to it are left out); with none, the least visited reachable cell ([`least_visited_cell`]).
+/// to it are left out); with none, the least visited reachable cell (`least_visited_cell`).
 /// Only when the agent does not stand on a navigable cell (no path from it is known) is every
 /// frontier 1–8 m away in a straight line a candidate. World (x, z), metres; `None` when there
 /// is none of these.

@@ -48,14 +48,7 @@ impl TempoAgent {
 
     pub(super) fn choose(&mut self, action: Action, tempo: Tempo) -> Decision {
         let subtask = self.target.as_ref().map_or(0, |t| t.subtask_index);
-        self.last_choice = Some((action, tempo, subtask));
-        match tempo {
-            Tempo::Fast => self.stats.fast_actions += 1,
-            _ => self.stats.slow_actions += 1,
-        }
-        // The evaluator credits every pending subtask a Done satisfies (the agent does not
-        // name one): the same rule for every method, reference agents included.
-        Decision::act(action)
+        self.log.choose(action, tempo, subtask)
     }
 
     /// One fast-tempo step: the policy's action, and StatusMLLM on Done.
@@ -74,7 +67,7 @@ impl TempoAgent {
                 step,
             )
             .await?;
-            self.stats.fast_s += started.elapsed().as_secs_f64();
+            self.log.stats.fast_s += started.elapsed().as_secs_f64();
             return Ok(None);
         }
         let frame = sensors.observe().await?;
@@ -83,7 +76,7 @@ impl TempoAgent {
             return Ok(None);
         };
         let mut candidates = vec![target.object_class.clone()];
-        if let Some(sub) = self.subtasks.get(target.subtask_index as usize) {
+        if let Some(sub) = self.log.subtasks.get(target.subtask_index as usize) {
             for t in &sub.candidate_types {
                 if !candidates.iter().any(|c| c.eq_ignore_ascii_case(t)) {
                     candidates.push(t.clone());
@@ -91,6 +84,7 @@ impl TempoAgent {
             }
         }
         let text = self
+            .log
             .subtasks
             .get(target.subtask_index as usize)
             .map(|s| s.text.clone())
@@ -99,7 +93,7 @@ impl TempoAgent {
             .services
             .policy
             .act(ActRequest {
-                episode_id: self.episode_key.clone(),
+                episode_id: self.log.episode_key.clone(),
                 frame: frame.clone(),
                 subtask_text: text,
                 candidate_types: candidates,
@@ -110,7 +104,7 @@ impl TempoAgent {
             })
             .await
             .map_err(err)?;
-        self.stats.fast_s += started.elapsed().as_secs_f64();
+        self.log.stats.fast_s += started.elapsed().as_secs_f64();
         // The agent's own map may already place it within ε_dis of the target, in view.
         let near = self.arrived(sensors.pose, &target);
         let in_view = near
@@ -175,7 +169,7 @@ impl TempoAgent {
         step: u32,
     ) -> Result<Decision, BenchError> {
         let request = StatusRequest {
-            episode_id: self.episode_key.clone(),
+            episode_id: self.log.episode_key.clone(),
             reasoner: self.settings.reasoner.clone(),
             context: Some(self.context(pose, step)),
             frame,
@@ -187,20 +181,20 @@ impl TempoAgent {
             .update_status(request)
             .await
             .map_err(err)?;
-        self.usage.add(&judged.usage);
+        self.log.usage.add(&judged.usage);
         let judgement = StatusJudgement {
             step,
             completed_subtask: judged.completed_subtask,
             reason: judged.reason.clone(),
             status: judged.status.clone(),
         };
-        self.judgements.push(judgement.clone());
-        self.emit(EpisodeEvent::Status {
-            episode_id: self.dataset_episode.clone(),
-            repeat: self.repeat,
+        self.log.judgements.push(judgement.clone());
+        self.log.emit(EpisodeEvent::Status {
+            episode_id: self.log.dataset_episode.clone(),
+            repeat: self.log.repeat,
             judgement,
         });
-        for k in newly_done(&self.status, judged.completed_subtask, &judged.status) {
+        for k in newly_done(&self.log.status, judged.completed_subtask, &judged.status) {
             self.set_done(k, step).await?;
         }
         Ok(self.choose(Action::Done, Tempo::Fast))
@@ -222,9 +216,10 @@ impl TempoAgent {
         let reach = self.settings.fast_radius_m - 0.15;
         // The types StatusMLLM can accept: each pending subtask's first candidate.
         let wanted: Vec<&str> = self
+            .log
             .pending()
             .iter()
-            .filter_map(|&i| self.subtasks.get(i as usize))
+            .filter_map(|&i| self.log.subtasks.get(i as usize))
             .filter_map(|s| s.candidate_types.first().map(String::as_str))
             .collect();
         let Some(object_id) =
@@ -237,7 +232,7 @@ impl TempoAgent {
         let pursued = self.target.as_ref().map(|t| t.subtask_index);
         let decision = self.judge_and_stop(frame, pose, sensors.steps).await?;
         if let Some(k) = pursued
-            && self.status.get(k as usize) == Some(&true)
+            && self.log.status.get(k as usize) == Some(&true)
         {
             self.target = None;
             self.mode = Mode::Idle;

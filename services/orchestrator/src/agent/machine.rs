@@ -4,13 +4,12 @@
 use async_trait::async_trait;
 use tpmddn_bench::agents::{Agent, AgentTask, Decision, Sensors};
 use tpmddn_bench::error::BenchError;
-use tpmddn_core::decision::{BreakRequest, ReasonerUsage};
-use tpmddn_core::memory::{NewEpisode, SubtaskRecord, TargetFeedback};
-use tpmddn_core::{Action, ErrorKind, Panorama};
+use tpmddn_core::memory::TargetFeedback;
+use tpmddn_core::{Action, Panorama};
 
 use super::target::Mode;
-use super::{TempoAgent, TempoStats, Variant, err};
-use crate::executor::{EpisodeEvent, Tempo};
+use super::{TempoAgent, Variant};
+use crate::executor::Tempo;
 
 #[async_trait]
 impl Agent for TempoAgent {
@@ -19,86 +18,20 @@ impl Agent for TempoAgent {
     }
 
     async fn reset(&mut self, task: &AgentTask<'_>) -> Result<(), BenchError> {
-        self.dataset_episode = task.episode.episode_id.clone();
-        self.repeat = task.repeat;
-        self.episode_key = format!(
-            "{}{}#{}",
-            self.settings.episode_prefix, task.episode.episode_id, task.repeat
-        );
-        self.instruction = task.instruction.to_string();
-        self.max_steps = task.max_steps;
+        self.log.clear_for(task, &self.settings.episode_prefix);
         self.start = Some(task.start_pose);
         self.panorama = Panorama::default();
         self.stopped_at.clear();
         self.unplannable.clear();
-        self.targets.clear();
         self.objects.clear();
         self.grid = None;
         self.failures.clear();
         self.target = None;
         self.mode = Mode::Idle;
-        self.last_choice = None;
-        self.steps.clear();
-        self.judgements.clear();
-        self.usage = ReasonerUsage::default();
-        self.stats = TempoStats::default();
-        let bank = &self.services.bank;
-        // A leftover of an interrupted earlier attempt of the same episode is replaced.
-        match bank.delete_episode(&self.episode_key).await {
-            Ok(()) => {}
-            Err(e) if e.kind == ErrorKind::NotFound => {}
-            Err(e) => return Err(err(e)),
-        }
-        bank.create_episode(NewEpisode {
-            episode_id: self.episode_key.clone(),
-            house_id: task.episode.house.house_id.clone(),
-            instruction: self.instruction.clone(),
-        })
-        .await
-        .map_err(err)?;
-        let decomposition = self
-            .services
-            .reasoner
-            .decompose(BreakRequest {
-                episode_id: self.episode_key.clone(),
-                instruction: self.instruction.clone(),
-                reasoner: self.settings.reasoner.clone(),
-            })
-            .await
-            .map_err(err)?;
-        self.usage.add(&decomposition.usage);
-        self.subtasks = decomposition.subtasks;
-        self.status = vec![false; self.subtasks.len()];
-        bank.set_subtasks(
-            &self.episode_key,
-            self.subtasks
-                .iter()
-                .map(|s| SubtaskRecord {
-                    index: s.index,
-                    text: s.text.clone(),
-                    requirement: s.requirement.clone(),
-                    preference: s.preference.clone(),
-                    candidate_types: s.candidate_types.clone(),
-                    done: false,
-                    status_step: None,
-                })
-                .collect(),
-        )
-        .await
-        .map_err(err)?;
-        self.ddn_types.clear();
-        for s in &self.subtasks {
-            for t in &s.candidate_types {
-                if !self.ddn_types.iter().any(|d| d.eq_ignore_ascii_case(t)) {
-                    self.ddn_types.push(t.clone());
-                }
-            }
-        }
-        self.emit(EpisodeEvent::Started {
-            episode_id: self.dataset_episode.clone(),
-            repeat: self.repeat,
-            subtasks: self.subtasks.clone(),
-        });
+        self.log
+            .begin(&self.services, &self.settings.reasoner, task)
+            .await?;
+        self.log.announce_start();
         Ok(())
     }
 
@@ -108,9 +41,6 @@ impl Agent for TempoAgent {
 
     async fn act(&mut self, sensors: &mut Sensors<'_>) -> Result<Option<Decision>, BenchError> {
         self.observe_outcome(sensors).await?;
-        if self.settings.variant == Variant::DdnLike {
-            return self.ddn_step(sensors).await;
-        }
         for _ in 0..MAX_TRANSITIONS_PER_ACTION {
             match self.transition(sensors).await? {
                 Transition::Act(decision) => return Ok(Some(decision)),
@@ -141,7 +71,7 @@ const MAX_TRANSITIONS_PER_ACTION: usize = 6;
 impl TempoAgent {
     /// One transition from the current mode.
     async fn transition(&mut self, sensors: &mut Sensors<'_>) -> Result<Transition, BenchError> {
-        if self.pending().is_empty() {
+        if self.log.pending().is_empty() {
             return Ok(Transition::Finish);
         }
         match self.mode.clone() {
@@ -201,7 +131,7 @@ impl TempoAgent {
     ) -> Result<Transition, BenchError> {
         Ok(match self.slow_round(sensors).await? {
             Some(decision) => Transition::Act(decision),
-            None if self.pending().is_empty() => Transition::Finish,
+            None if self.log.pending().is_empty() => Transition::Finish,
             None => Transition::Again,
         })
     }

@@ -1,7 +1,7 @@
 //! AWMSystem's dual-tempo episode loop (paper §4.1), over the ports only, and the baselines
 //! that are variations of it.
 //!
-//! One [`TempoAgent`] drives an episode through the evaluator's [`Sensors`] (frames, pose and
+//! One [`TempoAgent`] drives an episode through the evaluator's [`Sensors`](tpmddn_bench::agents::Sensors) (frames, pose and
 //! each action's feedback: what a robot has) and the services behind [`Services`]:
 //!
 //! * BreakLLM once: the instruction becomes subtasks, status all false (kept in the memory
@@ -36,11 +36,13 @@
 //! * `slow`: the slow tempo (perceive, LocateLLM, plan);
 //! * `fast`: the fast tempo (the policy, stopping at a target, StatusMLLM);
 //! * `correction`: each action's outcome, the trajectory and the Adaptive Error Corrector;
-//! * `ddn`: the DDN-like baseline's step;
+//! * `episode`: [`EpisodeLog`], what an agent keeps of its episode and leaves behind;
+//! * `ddn`: the DDN-like baseline, its own agent ([`DdnAgent`]);
 //! * [`exploration`]: the pure grid and frontier algorithms.
 
 mod correction;
 mod ddn;
+mod episode;
 pub mod exploration;
 mod fast;
 mod machine;
@@ -51,17 +53,18 @@ mod target;
 use std::sync::Arc;
 
 use tokio::sync::mpsc::UnboundedSender;
+use tpmddn_bench::agents::Agent;
 use tpmddn_bench::error::BenchError;
-use tpmddn_core::decision::{
-    EXPLORE_TARGET, EpisodeContext, Exclusion, Reasoner, ReasonerUsage, Subtask,
-};
+use tpmddn_core::decision::{EXPLORE_TARGET, EpisodeContext, Exclusion, Reasoner};
 use tpmddn_core::memory::{MemoryBank, ObjectMemoryEntry, TargetFeedback, TargetMemoryEntry};
 use tpmddn_core::perception::Mapper;
 use tpmddn_core::planning::{FailureEvent, Planner, PlanningGrid, Policy};
-use tpmddn_core::{Action, AgentPose, CoreError, Panorama};
+use tpmddn_core::{AgentPose, CoreError, Panorama};
 
-use crate::executor::{EpisodeEvent, StatusJudgement, StepRecord, Tempo};
+use crate::executor::EpisodeEvent;
 
+pub use ddn::DdnAgent;
+pub use episode::EpisodeLog;
 pub use settings::{AgentSettings, Variant};
 use target::{Mode, Target};
 
@@ -78,6 +81,28 @@ pub struct Services {
     pub policy: Arc<dyn Policy>,
     /// The memory bank the episode's state lives in (shared with the mapper and the reasoner).
     pub bank: Arc<dyn MemoryBank>,
+}
+
+/// An agent of the orchestrator's methods: an [`Agent`] that keeps a log of its episode for
+/// the report and sends progress events.
+pub trait LoggedAgent: Agent {
+    /// What the agent keeps of the current episode.
+    fn log(&self) -> &EpisodeLog;
+    /// Sends progress events of the following episodes to `events`.
+    fn set_events(&mut self, events: Option<UnboundedSender<EpisodeEvent>>);
+}
+
+/// The agent that runs `settings.variant`, named `name` (for reports): the DDN-like baseline's
+/// own agent, or the dual-tempo [`TempoAgent`] with the parts the variant keeps.
+pub fn method_agent(
+    name: impl Into<String>,
+    services: Services,
+    settings: AgentSettings,
+) -> Box<dyn LoggedAgent> {
+    match settings.variant {
+        Variant::DdnLike => Box::new(DdnAgent::new(name, services, settings)),
+        _ => Box::new(TempoAgent::new(name, services, settings)),
+    }
 }
 
 /// Counters of one episode, for reports.
@@ -102,27 +127,14 @@ pub struct TempoAgent {
     name: String,
     services: Services,
     settings: AgentSettings,
-    events: Option<UnboundedSender<EpisodeEvent>>,
+    /// What the agent keeps of the episode and leaves behind.
+    log: EpisodeLog,
     // Episode state.
-    episode_key: String,
-    dataset_episode: String,
-    repeat: u32,
-    instruction: String,
-    max_steps: u32,
-    subtasks: Vec<Subtask>,
-    status: Vec<bool>,
-    targets: Vec<TargetMemoryEntry>,
     objects: Vec<ObjectMemoryEntry>,
     grid: Option<PlanningGrid>,
     failures: Vec<FailureEvent>,
     target: Option<Target>,
     mode: Mode,
-    last_choice: Option<(Action, Tempo, u32)>,
-    steps: Vec<StepRecord>,
-    judgements: Vec<StatusJudgement>,
-    usage: ReasonerUsage,
-    stats: TempoStats,
-    ddn_types: Vec<String>,
     start: Option<AgentPose>,
     /// The latest panorama's views (taken where the agent stands during a slow round), decoded
     /// only when looked at.
@@ -150,26 +162,12 @@ impl TempoAgent {
             name: name.into(),
             services,
             settings,
-            events: None,
-            episode_key: String::new(),
-            dataset_episode: String::new(),
-            repeat: 0,
-            instruction: String::new(),
-            max_steps: 0,
-            subtasks: Vec::new(),
-            status: Vec::new(),
-            targets: Vec::new(),
+            log: EpisodeLog::default(),
             objects: Vec::new(),
             grid: None,
             failures: Vec::new(),
             target: None,
             mode: Mode::Idle,
-            last_choice: None,
-            steps: Vec::new(),
-            judgements: Vec::new(),
-            usage: ReasonerUsage::default(),
-            stats: TempoStats::default(),
-            ddn_types: Vec::new(),
             start: None,
             panorama: Panorama::default(),
             stopped_at: Vec::new(),
@@ -177,78 +175,22 @@ impl TempoAgent {
         }
     }
 
-    /// Sends progress events of the following episodes to `events`.
-    pub fn set_events(&mut self, events: Option<UnboundedSender<EpisodeEvent>>) {
-        self.events = events;
-    }
-
     /// The settings.
     pub fn settings(&self) -> &AgentSettings {
         &self.settings
     }
 
-    /// The memory-bank episode id of the current episode.
-    pub fn episode_key(&self) -> &str {
-        &self.episode_key
-    }
-
-    /// BreakLLM's subtasks of the current episode.
-    pub fn subtasks(&self) -> &[Subtask] {
-        &self.subtasks
-    }
-
-    /// Every step of the current episode with its feedback, pose, tempo and subtask (the last
-    /// one is seen by [`Agent::finish`]).
-    pub fn steps(&self) -> &[StepRecord] {
-        &self.steps
-    }
-
-    /// The StatusMLLM judgements of the current episode.
-    pub fn judgements(&self) -> &[StatusJudgement] {
-        &self.judgements
-    }
-
-    /// The target memory of the current episode.
-    pub fn targets(&self) -> &[TargetMemoryEntry] {
-        &self.targets
-    }
-
-    /// Reasoner calls and tokens of the current episode.
-    pub fn usage(&self) -> &ReasonerUsage {
-        &self.usage
-    }
-
-    /// Tempo counters of the current episode.
-    pub fn stats(&self) -> &TempoStats {
-        &self.stats
-    }
-
-    fn emit(&self, event: EpisodeEvent) {
-        if let Some(tx) = &self.events {
-            let _ = tx.send(event);
-        }
-    }
-
     fn context(&self, pose: AgentPose, step: u32) -> EpisodeContext {
         EpisodeContext {
-            instruction: self.instruction.clone(),
-            subtasks: self.subtasks.clone(),
-            status: self.status.clone(),
-            target_memory: self.targets.clone(),
+            instruction: self.log.instruction.clone(),
+            subtasks: self.log.subtasks.clone(),
+            status: self.log.status.clone(),
+            target_memory: self.log.targets.clone(),
             object_memory: self.objects.clone(),
             pose: Some(pose),
             step,
-            max_steps: self.max_steps,
+            max_steps: self.log.max_steps,
         }
-    }
-
-    fn pending(&self) -> Vec<u32> {
-        self.status
-            .iter()
-            .enumerate()
-            .filter(|(_, d)| !**d)
-            .map(|(i, _)| i as u32)
-            .collect()
     }
 
     async fn record_target(
@@ -271,10 +213,10 @@ impl TempoAgent {
         };
         self.services
             .bank
-            .record_target(&self.episode_key, entry.clone())
+            .record_target(&self.log.episode_key, entry.clone())
             .await
             .map_err(err)?;
-        self.targets.push(entry);
+        self.log.targets.push(entry);
         Ok(())
     }
 
@@ -288,14 +230,24 @@ impl TempoAgent {
     }
 
     async fn set_done(&mut self, index: u32, step: u32) -> Result<(), BenchError> {
-        if let Some(s) = self.status.get_mut(index as usize) {
+        if let Some(s) = self.log.status.get_mut(index as usize) {
             *s = true;
             self.services
                 .bank
-                .set_subtask_status(&self.episode_key, index, true, step)
+                .set_subtask_status(&self.log.episode_key, index, true, step)
                 .await
                 .map_err(err)?;
         }
         Ok(())
+    }
+}
+
+impl LoggedAgent for TempoAgent {
+    fn log(&self) -> &EpisodeLog {
+        &self.log
+    }
+
+    fn set_events(&mut self, events: Option<UnboundedSender<EpisodeEvent>>) {
+        self.log.events = events;
     }
 }

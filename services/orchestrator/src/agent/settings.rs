@@ -21,7 +21,7 @@ pub enum Variant {
     DdnLike,
 }
 
-/// Settings of a [`TempoAgent`]: every constant the paper names, with its values by default.
+/// Settings of a [`TempoAgent`](super::TempoAgent): every constant the paper names, with its values by default.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AgentSettings {
     /// The parts that run.

@@ -32,7 +32,7 @@ impl TempoAgent {
         self.services
             .mapper
             .integrate_panorama(
-                &self.episode_key,
+                &self.log.episode_key,
                 sensors.steps,
                 &panorama,
                 &self.settings.mapping,
@@ -43,14 +43,14 @@ impl TempoAgent {
         self.objects = self
             .services
             .mapper
-            .objects(&self.episode_key, &[])
+            .objects(&self.log.episode_key, &[])
             .await
             .map_err(err)?;
         let grids = self
             .services
             .mapper
             .grids(
-                &self.episode_key,
+                &self.log.episode_key,
                 &[GridLayer::Navigable, GridLayer::Obstacle],
             )
             .await
@@ -60,7 +60,7 @@ impl TempoAgent {
             // The floor round the places the agent stood is below its camera's view: unseen
             // but not an obstacle as far as the agent knows (the corrector handles surprises).
             let mut stood: Vec<[f64; 2]> = vec![[sensors.pose.x, sensors.pose.z]];
-            stood.extend(self.steps.iter().map(|s| [s.pose.x, s.pose.z]));
+            stood.extend(self.log.steps.iter().map(|s| [s.pose.x, s.pose.z]));
             if let Some(start) = self.start {
                 stood.push([start.x, start.z]);
             }
@@ -78,7 +78,7 @@ impl TempoAgent {
         pose: AgentPose,
         step: u32,
     ) -> Result<Option<Target>, BenchError> {
-        let pending = self.pending();
+        let pending = self.log.pending();
         if pending.is_empty() {
             return Ok(None);
         }
@@ -86,7 +86,7 @@ impl TempoAgent {
             return Ok(Some(self.nearest_candidate(pose, &pending)));
         }
         let request = LocateRequest {
-            episode_id: self.episode_key.clone(),
+            episode_id: self.log.episode_key.clone(),
             reasoner: self.settings.reasoner.clone(),
             context: Some(self.context(pose, step)),
             do_not_select: self.unplannable_from(pose),
@@ -96,7 +96,7 @@ impl TempoAgent {
             Err(e) if e.kind == ErrorKind::FailedPrecondition => return Ok(None),
             Err(e) => return Err(err(e)),
         };
-        self.usage.add(&answer.usage);
+        self.log.usage.add(&answer.usage);
         let subtask_index = answer.subtask_index;
         Ok(Some(match answer.decision {
             LocateDecision::Target(t) => {
@@ -139,11 +139,11 @@ impl TempoAgent {
     pub(super) fn nearest_candidate(&self, pose: AgentPose, pending: &[u32]) -> Target {
         let excluded = merge_exclusions(
             self.unplannable_from(pose),
-            loop_exclusions(&self.targets, self.settings.n_tolerance),
+            loop_exclusions(&self.log.targets, self.settings.n_tolerance),
         );
         let mut best: Option<(f64, Target)> = None;
         for &k in pending {
-            let Some(sub) = self.subtasks.get(k as usize) else {
+            let Some(sub) = self.log.subtasks.get(k as usize) else {
                 continue;
             };
             for o in &self.objects {
@@ -196,7 +196,7 @@ impl TempoAgent {
     ) -> [f64; 2] {
         self.grid
             .as_ref()
-            .and_then(|g| explore_goal(g, pose, yaw_deg, &self.targets))
+            .and_then(|g| explore_goal(g, pose, yaw_deg, &self.log.targets))
             .or(fallback)
             .unwrap_or_else(|| {
                 let yaw = yaw_deg.to_radians();
@@ -211,17 +211,19 @@ impl TempoAgent {
         sensors: &mut Sensors<'_>,
     ) -> Result<Option<Decision>, BenchError> {
         let started = Instant::now();
-        self.stats.slow_rounds += 1;
+        self.log.stats.slow_rounds += 1;
         self.perceive(sensors).await?;
         let pose = sensors.pose;
         let step = sensors.steps;
         let mut decision = None;
         for _attempt in 0..3 {
             let Some(target) = self.choose_target(pose, step).await? else {
-                self.stats.slow_s += started.elapsed().as_secs_f64();
+                self.log.stats.slow_s += started.elapsed().as_secs_f64();
                 return Ok(None);
             };
-            if target.explore && near_failed(&failed_explorations(&self.targets), target.position) {
+            if target.explore
+                && near_failed(&failed_explorations(&self.log.targets), target.position)
+            {
                 // No exploration goal is left but near one that failed (the frontiers all
                 // failed and so did the reasoner's own point): look around from another
                 // heading instead.
@@ -229,7 +231,7 @@ impl TempoAgent {
             }
             let near = target.plan_target().distance_xz(pose.x, pose.z);
             tracing::debug!(
-                episode = %self.episode_key,
+                episode = %self.log.episode_key,
                 step,
                 subtask = target.subtask_index,
                 class = %target.object_class,
@@ -318,7 +320,7 @@ impl TempoAgent {
                 }
             }
         }
-        self.stats.slow_s += started.elapsed().as_secs_f64();
+        self.log.stats.slow_s += started.elapsed().as_secs_f64();
         if decision.is_some() {
             return Ok(decision);
         }
@@ -385,7 +387,7 @@ impl TempoAgent {
         grid: PlanningGrid,
     ) -> PlanRequest {
         PlanRequest {
-            episode_id: self.episode_key.clone(),
+            episode_id: self.log.episode_key.clone(),
             start: pose,
             target,
             settings: self.settings.planner,
