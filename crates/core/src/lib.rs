@@ -9,6 +9,7 @@
 //! in degrees, positive looking down.
 
 pub mod action;
+pub mod body;
 pub mod decision;
 pub mod error;
 pub mod frame;

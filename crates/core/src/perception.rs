@@ -219,8 +219,8 @@ impl Default for MappingSettings {
             match_iou: 0.1,
             grid_cell_m: 0.1,
             floor_max_height_m: 0.15,
-            obstacle_max_height_m: 1.8,
-            obstacle_dilation_m: 0.2,
+            obstacle_max_height_m: crate::body::AGENT_BODY_HEIGHT_M,
+            obstacle_dilation_m: crate::body::AGENT_RADIUS_M,
             ignored_classes: vec!["Floor".into(), "Wall".into(), "Ceiling".into()],
         }
     }

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::AgentPose;
+use crate::body;
 
 /// Where a session's house comes from.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,7 +39,8 @@ pub enum SceneSource {
     },
 }
 
-/// The agent's body, camera and action sizes. Defaults are the paper's (AI2-THOR's) values.
+/// The agent's body, camera and action sizes. Defaults are the paper's (AI2-THOR's) values; the
+/// body's and the actions' are [`crate::body`]'s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AgentConfig {
     /// Radius of the agent's body on the floor plane, metres.
@@ -70,13 +72,13 @@ pub struct AgentConfig {
 impl Default for AgentConfig {
     fn default() -> Self {
         AgentConfig {
-            radius_m: 0.2,
-            camera_height_m: 1.5,
-            move_step_m: 0.25,
-            rotate_step_deg: 30.0,
-            look_step_deg: 30.0,
-            min_horizon_deg: -30.0,
-            max_horizon_deg: 60.0,
+            radius_m: body::AGENT_RADIUS_M,
+            camera_height_m: body::AGENT_EYE_HEIGHT_M,
+            move_step_m: body::MOVE_STEP_M,
+            rotate_step_deg: body::ROTATE_STEP_DEG,
+            look_step_deg: body::LOOK_STEP_DEG,
+            min_horizon_deg: body::MIN_HORIZON_DEG,
+            max_horizon_deg: body::MAX_HORIZON_DEG,
             width: 300,
             height: 300,
             hfov_deg: 90.0,

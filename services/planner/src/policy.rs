@@ -13,9 +13,9 @@ use std::collections::BTreeMap;
 
 use async_trait::async_trait;
 use nalgebra::Point3;
+use tpmddn_core::body::{AGENT_BODY_HEIGHT_M, MIN_BLOCKING_HEIGHT_M};
 use tpmddn_core::planning::{ActRequest, ActResponse, Policy, check_success_distance};
 use tpmddn_core::{Action, CoreError, Frame};
-use tpmddn_simulator::nav::{AGENT_BODY_HEIGHT_M, MIN_BLOCKING_HEIGHT_M};
 
 /// The name of [`DetectionPolicy`] on the wire (`ActRequest.policy`).
 pub const POLICY_NAME: &str = "gt-detection";
@@ -55,9 +55,9 @@ impl Default for PolicySettings {
         PolicySettings {
             epsilon_dis_m: 1.5,
             done_margin_m: 0.15,
-            move_step_m: 0.25,
-            rotate_step_deg: 30.0,
-            agent_radius_m: 0.2,
+            move_step_m: tpmddn_core::body::MOVE_STEP_M,
+            rotate_step_deg: tpmddn_core::body::ROTATE_STEP_DEG,
+            agent_radius_m: tpmddn_core::body::AGENT_RADIUS_M,
             approach_horizon_deg: 30.0,
             min_pixels: 12,
             explore_clearance_m: 1.0,

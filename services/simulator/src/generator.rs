@@ -306,7 +306,8 @@ struct RoomPlan {
 }
 
 const CHECK_CELL: f64 = 0.1;
-const AGENT_RADIUS: f64 = 0.2;
+/// The radius of the disc that must fit where the room stays walkable: the agent's body.
+const AGENT_RADIUS: f64 = tpmddn_core::body::AGENT_RADIUS_M;
 
 impl RoomPlan {
     /// Whether, with `extra` added, the room stays one walkable region: every door point is

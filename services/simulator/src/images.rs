@@ -3,6 +3,7 @@
 
 use std::io::Write;
 
+use tpmddn_core::body::AGENT_BODY_HEIGHT_M;
 use tpmddn_core::{AgentPose, Frame};
 
 use crate::mesh::type_color;
@@ -352,7 +353,7 @@ pub fn top_down_map_at(
         }
     }
     for wall in &scene.walls {
-        for (s0, s1) in wall.blocking_spans(1.8) {
+        for (s0, s1) in wall.blocking_spans(AGENT_BODY_HEIGHT_M) {
             let (a, b) = (wall.point_at(s0), wall.point_at(s1));
             canvas.line(view.px(a[0], a[1]), view.px(b[0], b[1]), [40, 40, 40], 3.0);
         }

@@ -11,12 +11,9 @@ use parry2d::math::{Pose, Vector};
 use parry2d::query::PointQuery;
 use parry2d::shape::{Cuboid, Segment};
 
-use crate::scene::Scene;
+use tpmddn_core::body::{AGENT_BODY_HEIGHT_M, MIN_BLOCKING_HEIGHT_M};
 
-/// Height of the agent's body, metres: objects whose bottom is above it do not block.
-pub const AGENT_BODY_HEIGHT_M: f64 = 1.8;
-/// Objects whose top is below this (rugs, mats) do not block, metres.
-pub const MIN_BLOCKING_HEIGHT_M: f64 = 0.05;
+use crate::scene::Scene;
 
 #[derive(Debug, Clone)]
 enum Shape {
