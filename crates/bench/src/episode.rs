@@ -10,10 +10,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use tpmddn_core::ports::EpisodeResolver;
-use tpmddn_core::scene::{SceneObject, SceneSource};
+use tpmddn_core::scene::{MAX_GENERATED_ROOMS, SceneObject, SceneSource};
 use tpmddn_core::{AgentPose, CoreError};
 use tpmddn_simulator::catalogue::AssetSplit;
-use tpmddn_simulator::generator::{GENERATOR_VERSION, GeneratorConfig, MAX_ROOMS, house_id};
+use tpmddn_simulator::generator::{GENERATOR_VERSION, GeneratorConfig, house_id};
 
 use crate::compose::{MAX_SUBTASKS, MIN_SUBTASKS};
 use crate::error::BenchError;
@@ -367,8 +367,11 @@ fn validate_episode(ep: &Episode, known: &BTreeSet<&str>) -> Result<(), String> 
         .asset_split
         .parse()
         .map_err(|e| format!("house asset split: {e}"))?;
-    if !(1..=MAX_ROOMS).contains(&h.rooms) {
-        return Err(format!("house rooms {} not in 1..={MAX_ROOMS}", h.rooms));
+    if !(1..=MAX_GENERATED_ROOMS).contains(&h.rooms) {
+        return Err(format!(
+            "house rooms {} not in 1..={MAX_GENERATED_ROOMS}",
+            h.rooms
+        ));
     }
     let expected = EpisodeHouse::new(h.seed, h.rooms, split).house_id;
     if h.house_id != expected {

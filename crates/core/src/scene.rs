@@ -105,7 +105,8 @@ pub const MAX_PANORAMA_PIXELS: u64 = 12 * 640 * 480;
 /// Most views of one panorama.
 pub const MAX_PANORAMA_VIEWS: u32 = 360;
 
-/// Most rooms a generated house may ask for.
+/// Most rooms a generated house may ask for; the simulator's generator enforces it and draws
+/// 1 to this many when a request names no count.
 pub const MAX_GENERATED_ROOMS: u32 = 10;
 
 impl AgentConfig {

@@ -18,14 +18,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
+use tpmddn_core::scene::MAX_GENERATED_ROOMS;
+
 use crate::catalogue::{Asset, AssetSplit, Catalogue, RoomType};
 use crate::house::{House, HouseObject, Material, Room, Vec3, Wall, WallHoleObject};
 
 /// Version of the generator; part of every house id so a changed generator never reuses ids.
 pub const GENERATOR_VERSION: u32 = 1;
-
-/// Most rooms a generated house has.
-pub const MAX_ROOMS: u32 = 10;
 
 /// What to generate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -682,16 +681,16 @@ pub fn generate_house(
     catalogue: &Catalogue,
 ) -> Result<House, GeneratorError> {
     if let Some(k) = config.rooms
-        && !(1..=MAX_ROOMS).contains(&k)
+        && !(1..=MAX_GENERATED_ROOMS).contains(&k)
     {
         return Err(GeneratorError::InvalidConfig(format!(
-            "rooms must be 1 to {MAX_ROOMS}, got {k}"
+            "rooms must be 1 to {MAX_GENERATED_ROOMS}, got {k}"
         )));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (u64::from(GENERATOR_VERSION) << 56));
     let k = config
         .rooms
-        .unwrap_or_else(|| rng.random_range(1..=MAX_ROOMS));
+        .unwrap_or_else(|| rng.random_range(1..=MAX_GENERATED_ROOMS));
     let types = room_types(k, &mut rng);
 
     // Floor plan: retry the split until every room is at least 2.2 m (bathrooms 1.8 m) wide.

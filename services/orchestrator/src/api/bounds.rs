@@ -32,8 +32,8 @@ pub const MAX_TOP_DOWN_PX: u32 = 4096;
 /// Largest reasoner sampling temperature (the OpenAI-compatible range is 0 to 2).
 pub const MAX_TEMPERATURE: f64 = 2.0;
 
-/// Most rooms of a generated house (the generator's own bound).
-pub const MAX_GENERATED_ROOMS: u32 = tpmddn_simulator::generator::MAX_ROOMS;
+/// Most rooms of a generated house (core's bound, which the generator enforces).
+pub use tpmddn_core::scene::MAX_GENERATED_ROOMS;
 
 /// Checks a run id, episode id or page token named `field`: at most [`MAX_ID_BYTES`] bytes
 /// (so a longer one is refused before any database query).
