@@ -8,7 +8,10 @@
 //! - [`goals`], [`measures`], [`record`]: goal geometry, the habitat-lab style measures (SR,
 //!   ISR, ISPL, STL and their parts; definitions in `docs/metrics.md`) and per-episode records;
 //! - [`plan`], [`agents`], [`eval`]: the oracle's planner, the reference agents (`oracle`,
-//!   `random`) and the evaluator that drives agents through the `Simulator` port.
+//!   `random`) and the evaluator that drives agents through the `Simulator` port;
+//! - [`planner_eval`]: a motion planner's evaluation on the ground truth (the planner's grid
+//!   from a house, navigation tasks, an obstacle to hide), for `tpmddn plan eval` and the
+//!   planner's tests.
 //!
 //! Frames and units are AI2-THOR's: floor plane x–z in metres, yaw in degrees about +y.
 
@@ -24,6 +27,7 @@ pub mod generate;
 pub mod goals;
 pub mod measures;
 pub mod plan;
+pub mod planner_eval;
 pub mod record;
 pub mod stats;
 

@@ -7,18 +7,22 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use serde_json::json;
+use tpmddn_bench::planner_eval::{
+    Task, choose_hidden_obstacle, ground_truth_grid, nearest_object_task, sample_tasks,
+};
 use tpmddn_core::planning::{PlanOutcome, PlannerSettings};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::{AgentConfig, SceneSource, SessionSpec};
 use tpmddn_planner::AffordancePlanner;
 use tpmddn_planner::execute::{ExecutionEnd, ExecutionLimits, execute};
-use tpmddn_planner::ground_truth::ground_truth_grid;
-use tpmddn_planner::picture::plan_png;
-use tpmddn_planner::tasks::{Task, choose_hidden_obstacle, nearest_object_task, sample_tasks};
 use tpmddn_planner::{PlanReport, Sampling};
 use tpmddn_simulator::SimulatorEngine;
 use tpmddn_simulator::catalogue::AssetSplit;
 use tpmddn_simulator::engine::PreparedHouse;
+
+use picture::plan_png;
+
+mod picture;
 
 /// What the planner's grid is, as printed.
 const GRID_SOURCE: &str = "the simulator's ground-truth navigable grid (made conservative by half a cell; MASMap's grids replace it when mapping lands)";
@@ -198,7 +202,13 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
                 continue;
             }
             let (hidden, mut plan_grid) = if args.hidden_obstacles {
-                match choose_hidden_obstacle(&house, &task, &settings, args.cell_m) {
+                let route = |grid: &_| {
+                    let target = task.target();
+                    let report =
+                        planner.plan_on(grid, &task.start, &target, &settings, Sampling::Normal);
+                    report.ok()?.into_route()
+                };
+                match choose_hidden_obstacle(&house, &task, &settings, args.cell_m, route) {
                     Some((id, g)) => (Some(id), g),
                     None => {
                         t.skipped_no_hidden += 1;

@@ -6,13 +6,13 @@ use std::sync::Arc;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::health_client::HealthClient;
+use tpmddn_bench::planner_eval::ground_truth_grid;
 use tpmddn_core::planning::{
     ActRequest, CorrectOutcome, CorrectRequest, Correction, NoPathReason, PlanOutcome, PlanRequest,
     PlanTarget, Planner, PlannerSettings, Policy,
 };
 use tpmddn_core::scene::{AgentConfig, SceneSource};
 use tpmddn_core::{Action, ActionFeedback, ErrorKind};
-use tpmddn_planner::ground_truth::ground_truth_grid;
 use tpmddn_planner::{AffordancePlanner, DetectionPolicy, POLICY_NAME};
 use tpmddn_proto::planner::{
     PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME, PlannerClient, PolicyClient, planner_router,

@@ -17,6 +17,12 @@ use crate::{Action, ActionFeedback, AgentPose, CoreError, ErrorKind, Frame};
 /// Most cells a planning grid may have (4096 × 4096): about 200 m × 200 m at 5 cm.
 pub const MAX_GRID_CELLS: usize = 4096 * 4096;
 
+/// Half the diagonal of a square cell of side `cell_m` metres, metres: how far the cell's
+/// farthest point is from its centre (the planner's grids inflate obstacles by it).
+pub fn half_diagonal(cell_m: f64) -> f64 {
+    cell_m * std::f64::consts::FRAC_1_SQRT_2
+}
+
 /// The shape and placement of a grid on the floor plane (see the module docs for the layout).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GridGeometry {

@@ -14,7 +14,9 @@
 //!   loop, reported so that the decision side can avoid the target (the paper's
 //!   n_CFE ≥ n_tolerance).
 
-use tpmddn_core::planning::{FailureEvent, GridCell, LoopDetected, PlannerSettings, PlanningGrid};
+use tpmddn_core::planning::{
+    FailureEvent, GridCell, LoopDetected, PlannerSettings, PlanningGrid, half_diagonal,
+};
 use tpmddn_core::{Action, ActionFeedback, AgentPose};
 
 /// What [`mark_failure`] changed.
@@ -24,11 +26,6 @@ pub struct Marked {
     pub obstacle_cells: usize,
     /// Navigable cells that are no longer navigable.
     pub cleared_cells: usize,
-}
-
-/// Half the diagonal of a cell of side `cell_m`, metres.
-pub fn half_diagonal(cell_m: f64) -> f64 {
-    cell_m * std::f64::consts::FRAC_1_SQRT_2
 }
 
 fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -12,8 +12,12 @@
 //!   reads the episode's grids from MASMap when a request carries none.
 //! * [`policy::DetectionPolicy`]: the fast-tempo specialist policy behind the `Policy` port — a
 //!   stand-in for the paper's pretrained DDN network, over ground-truth detections.
-//! * [`ground_truth`]: the planner's grid from the simulator's ground truth (until MASMap's
-//!   grids are used), [`mapped`]: the planner's grid from MASMap's grids, and [`picture`]: PNGs of plans like the paper's Figure 2.
+//! * [`mapped`]: the planner's grid from MASMap's grids.
+//!
+//! The planner's grid from the simulator's ground truth and the navigation tasks it is
+//! evaluated on are `tpmddn_bench::planner_eval`'s; pictures of plans (like the paper's
+//! Figure 2) are drawn by `tpmddn plan eval --pictures`. This crate depends on `tpmddn-core`
+//! only.
 //!
 //! Everything here is synchronous, CPU-only and free of IO. Frames and units: the AI2-THOR
 //! world frame (floor x–z, metres; yaw in degrees, 0 faces +z, 90 faces +x).
@@ -25,14 +29,11 @@ pub mod bank;
 pub mod corrector;
 pub mod edt;
 pub mod execute;
-pub mod ground_truth;
 pub mod mapped;
 pub mod motion;
-pub mod picture;
 pub mod planner;
 pub mod policy;
 pub mod search;
-pub mod tasks;
 
 pub use affordance::AffordanceMap;
 pub use bank::MappedPlanner;

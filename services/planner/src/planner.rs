@@ -62,6 +62,15 @@ impl PlanReport {
             PlanOutcome::NoPath(_) => None,
         }
     }
+
+    /// The plan with the agent's poses along its actions as the planner simulated them (start
+    /// first, world frame), if there is a plan.
+    pub fn into_route(self) -> Option<(Plan, Vec<AgentPose>)> {
+        match self.outcome {
+            PlanOutcome::Plan(p) => Some((p, self.trajectory)),
+            PlanOutcome::NoPath(_) => None,
+        }
+    }
 }
 
 /// A corrector's answer with the plan report behind it.

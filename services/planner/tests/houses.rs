@@ -3,12 +3,12 @@
 //! and never collide; with one obstacle hidden from the planner, the corrector still arrives in
 //! >= 90% of the cases.
 
+use tpmddn_bench::planner_eval::{Task, choose_hidden_obstacle, ground_truth_grid, sample_tasks};
 use tpmddn_core::planning::PlannerSettings;
 use tpmddn_core::scene::{AgentConfig, SceneSource, SessionSpec};
 use tpmddn_planner::AffordancePlanner;
+use tpmddn_planner::Sampling::Normal;
 use tpmddn_planner::execute::{ExecutionEnd, ExecutionLimits, execute};
-use tpmddn_planner::ground_truth::ground_truth_grid;
-use tpmddn_planner::tasks::{Task, choose_hidden_obstacle, sample_tasks};
 use tpmddn_simulator::SimulatorEngine;
 
 const CELL_M: f64 = 0.05;
@@ -124,7 +124,14 @@ fn the_corrector_arrives_around_a_hidden_obstacle() {
             if !task.reachable {
                 continue;
             }
-            let Some((hidden, mut g)) = choose_hidden_obstacle(&house, &task, &settings, CELL_M)
+            let route = |grid: &_| {
+                let target = task.target();
+                let report =
+                    AffordancePlanner.plan_on(grid, &task.start, &target, &settings, Normal);
+                report.ok()?.into_route()
+            };
+            let Some((hidden, mut g)) =
+                choose_hidden_obstacle(&house, &task, &settings, CELL_M, route)
             else {
                 continue;
             };

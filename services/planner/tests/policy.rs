@@ -2,11 +2,11 @@
 //! generated houses: from a start that faces a visible candidate object with a clear way to
 //! it, it turns, approaches and answers Done within ε_dis (in >= 80% of the cases).
 
+use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M as EPSILON_DIS_M;
 use tpmddn_core::planning::{ActRequest, Policy};
 use tpmddn_core::scene::{AgentConfig, SceneSource, SessionSpec};
 use tpmddn_core::{Action, AgentPose, ErrorKind};
 use tpmddn_planner::policy::Reason;
-use tpmddn_planner::tasks::EPSILON_DIS_M;
 use tpmddn_planner::{DetectionPolicy, POLICY_NAME};
 use tpmddn_simulator::SimulatorEngine;
 use tpmddn_simulator::engine::PreparedHouse;

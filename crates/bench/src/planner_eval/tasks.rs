@@ -6,15 +6,12 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tpmddn_core::AgentPose;
-use tpmddn_core::planning::{GridCell, PlanTarget, PlannerSettings, PlanningGrid};
+use tpmddn_core::planning::{GridCell, Plan, PlanTarget, PlannerSettings, PlanningGrid};
 use tpmddn_core::scene::{AgentConfig, SceneObject};
 use tpmddn_simulator::engine::PreparedHouse;
 
-use crate::ground_truth::{blocking_object_ids, ground_truth_grid};
-use crate::planner::{AffordancePlanner, Sampling};
-
-/// The paper's success distance ε_dis, metres.
-pub const EPSILON_DIS_M: f64 = 1.5;
+use super::grid::{blocking_object_ids, ground_truth_grid};
+use crate::measures::DEFAULT_SUCCESS_DISTANCE_M as EPSILON_DIS_M;
 
 /// One task: go from `start` to within ε_dis of an object.
 #[derive(Debug, Clone, PartialEq)]
@@ -138,11 +135,16 @@ pub fn nearest_object_task(
 /// the target rests on) whose absence from the grid sends the planner's path through the
 /// object's real footprint, preferring objects near the straight line from the start to the
 /// target; `None` when no candidate does. Returns the id and the planner grid without it.
+///
+/// `plan` is the planner: from `task.start` to `task.target()` on the grid it is given, its
+/// plan and the agent's poses along the plan's actions as it simulated them (start first),
+/// world frame; `None` when it has no plan (an error or "no path").
 pub fn choose_hidden_obstacle(
     house: &PreparedHouse,
     task: &Task,
     settings: &PlannerSettings,
     cell_m: f64,
+    mut plan: impl FnMut(&PlanningGrid) -> Option<(Plan, Vec<AgentPose>)>,
 ) -> Option<(u32, PlanningGrid)> {
     let parent = house.scene.object(task.object_id).and_then(|o| o.parent);
     let a = [task.start.x, task.start.z];
@@ -162,22 +164,12 @@ pub fn choose_hidden_obstacle(
         })
         .collect();
     candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
-    let planner = AffordancePlanner;
     for &(_, id) in candidates.iter().take(6) {
         let grid = ground_truth_grid(house, settings.agent_radius_m, cell_m, &[id]);
-        let Ok(report) = planner.plan_on(
-            &grid,
-            &task.start,
-            &task.target(),
-            settings,
-            Sampling::Normal,
-        ) else {
+        let Some((plan, trajectory)) = plan(&grid) else {
             continue;
         };
-        let Some(plan) = report.plan() else {
-            continue;
-        };
-        let crosses = report.trajectory.iter().any(|p| {
+        let crosses = trajectory.iter().any(|p| {
             house
                 .world
                 .obstacles

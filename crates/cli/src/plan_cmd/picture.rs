@@ -1,13 +1,13 @@
-//! Pictures of a plan, like the paper's Figure 2: the affordance map (redder is higher) over
-//! the labelled top-down map of the house, the A* path, its numbered waypoints, the agent's
-//! simulated trajectory, the start (disc and heading), the goal and the target.
+//! Pictures of a plan for `tpmddn plan eval --pictures`, like the paper's Figure 2: the
+//! affordance map (redder is higher) over the labelled top-down map of the house, the A* path,
+//! its numbered waypoints, the agent's simulated trajectory, the start (disc and heading), the
+//! goal and the target. World (x, z) in metres map to pixels through the top-down map's view.
 
 use tpmddn_core::AgentPose;
 use tpmddn_core::planning::{Plan, PlanTarget};
+use tpmddn_planner::AffordanceMap;
 use tpmddn_simulator::images::{Canvas, ImageError, TopDownView, top_down_map};
 use tpmddn_simulator::scene::Scene;
-
-use crate::affordance::AffordanceMap;
 
 /// Pixels per metre of the picture (the top-down map's scale).
 pub const SCALE_PX_PER_M: f64 = 60.0;

@@ -13,11 +13,9 @@
 //! Objects can be hidden from the planner (`hidden`), to test the corrector against obstacles
 //! the map does not know.
 
-use tpmddn_core::planning::{GridCell, GridGeometry, PlanningGrid};
+use tpmddn_core::planning::{GridCell, GridGeometry, PlanningGrid, half_diagonal};
 use tpmddn_simulator::engine::PreparedHouse;
 use tpmddn_simulator::nav::{CollisionWorld, NavGrid};
-
-use crate::corrector::half_diagonal;
 
 /// The ground-truth planning grid of `house` for an agent of `radius_m` metres on cells of
 /// `cell_m` metres, without the objects whose instance ids are in `hidden`.
