@@ -9,6 +9,8 @@
 //!   ISR, ISPL, STL and their parts; definitions in `docs/metrics.md`) and per-episode records;
 //! - [`plan`], [`agents`], [`eval`]: the oracle's planner, the reference agents (`oracle`,
 //!   `random`) and the evaluator that drives agents through the `Simulator` port;
+//! - [`custom`], [`picture`]: houses for episodes a caller makes up (prepared, a start pose
+//!   checked or drawn, goal objects) and top-down pictures of episodes;
 //! - [`planner_eval`]: a motion planner's evaluation on the ground truth (the planner's grid
 //!   from a house, navigation tasks, an obstacle to hide), for `tpmddn plan eval` and the
 //!   planner's tests.
@@ -19,6 +21,7 @@
 
 pub mod agents;
 pub mod compose;
+pub mod custom;
 pub mod demands;
 pub mod episode;
 pub mod error;
@@ -26,6 +29,7 @@ pub mod eval;
 pub mod generate;
 pub mod goals;
 pub mod measures;
+pub mod picture;
 pub mod plan;
 pub mod planner_eval;
 pub mod record;

@@ -243,22 +243,8 @@ pub struct Capabilities {
     pub segmenters: Vec<String>,
 }
 
-/// A top-down PNG of an episode, north-up (+x right, +z up the image).
-#[derive(Debug, Clone, PartialEq)]
-pub struct TopDownPicture {
-    /// The PNG file.
-    pub png: Vec<u8>,
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// Metres a pixel.
-    pub metres_per_pixel: f64,
-    /// World x of the left edge, metres.
-    pub left_x: f64,
-    /// World z of the top edge, metres.
-    pub top_z: f64,
-}
+/// A top-down PNG of an episode (the bench draws it).
+pub use tpmddn_bench::picture::TopDownPicture;
 
 /// Executes runs: the port between the episodes API and the agents.
 #[async_trait]

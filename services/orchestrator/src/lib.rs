@@ -7,8 +7,9 @@
 //!   episodes API and `tpmddn bench` have episodes run.
 //! * [`bench`]: `tpmddn bench`'s method comparison and its report; [`wiring`]: the services
 //!   in one process.
-//! * [`runner`]: the executor of dataset runs over the ports, and [`picture`]: top-down
-//!   pictures of episodes.
+//! * [`runner`]: the executor of dataset runs over the ports (custom episodes' houses and
+//!   episode pictures come from `tpmddn_bench::{custom, picture}`), and [`picture`]: the
+//!   tempo colours of those pictures.
 //!
 //! Frames and units: the AI2-THOR world frame (floor x–z, metres; yaw in degrees about +y).
 

@@ -12,10 +12,12 @@ use tokio::sync::mpsc::UnboundedSender;
 use tpmddn_bench::agents::{
     Agent, AgentTask, Decision, HouseSource, OracleAgent, RandomAgent, Sensors,
 };
-use tpmddn_bench::episode::{Dataset, Episode, EpisodeHouse, SubtaskSpec, TargetObject};
+use tpmddn_bench::custom::PreparedEpisodeHouse;
+use tpmddn_bench::episode::{Dataset, Episode, EpisodeHouse, SubtaskSpec};
 use tpmddn_bench::error::BenchError;
 use tpmddn_bench::eval::{EvalSettings, Evaluator};
 use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
+use tpmddn_bench::picture::trajectory_picture;
 use tpmddn_bench::record::EpisodeRecord;
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
 use tpmddn_core::perception::MappingSettings;
@@ -23,8 +25,6 @@ use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
 use tpmddn_core::scene::SceneSource;
 use tpmddn_core::{Action, AgentPose, CoreError};
-use tpmddn_simulator::catalogue::AssetSplit;
-use tpmddn_simulator::engine::PreparedHouse;
 
 use crate::agent::{AgentSettings, Services, TempoAgent, TempoStats, Variant};
 use crate::executor::{
@@ -131,7 +131,7 @@ impl Executor {
                  episode can be scored",
             ));
         }
-        let (house, prepared, episode_start) = self.custom_house(&custom.scene)?;
+        let (prepared, episode_start) = self.custom_house(&custom.scene)?;
         let start = match custom.start_pose.or(episode_start) {
             Some(p) => {
                 if !p.is_finite() {
@@ -142,31 +142,25 @@ impl Executor {
                 if let Some(why) = prepared.pose_error(&p, &self.agent) {
                     return Err(CoreError::invalid_argument(format!(
                         "custom.start_pose in house {}: {why}",
-                        house.house_id
+                        prepared.house.house_id
                     )));
                 }
                 p
             }
-            None => random_start(&prepared.grid, custom.start_seed).ok_or_else(|| {
+            None => prepared.random_start(custom.start_seed).ok_or_else(|| {
                 CoreError::invalid_argument(format!(
                     "house {} has no navigable cell",
-                    house.house_id
+                    prepared.house.house_id
                 ))
             })?,
         };
         let mut subtasks = Vec::new();
         for (i, goal) in custom.goals.iter().enumerate() {
-            let objects: Vec<TargetObject> = prepared
-                .scene
-                .objects
-                .iter()
-                .filter(|o| goal.object_types.contains(&o.object_type))
-                .map(TargetObject::from)
-                .collect();
+            let objects = prepared.objects_of_types(&goal.object_types);
             if objects.is_empty() {
                 return Err(CoreError::invalid_argument(format!(
                     "custom.goals[{i}]: house {} holds no object of the types {:?}",
-                    house.house_id, goal.object_types
+                    prepared.house.house_id, goal.object_types
                 )));
             }
             subtasks.push(SubtaskSpec {
@@ -179,12 +173,8 @@ impl Executor {
         Ok(Episode {
             episode_id: CUSTOM_EPISODE_ID.to_string(),
             split: "custom".to_string(),
-            start_room: prepared
-                .scene
-                .room_at(start.x, start.z)
-                .map(|r| r.id.clone())
-                .unwrap_or_default(),
-            house,
+            start_room: prepared.room_at(start.x, start.z).unwrap_or_default(),
+            house: prepared.house,
             start_pose: start,
             max_steps: max_steps.unwrap_or(DEFAULT_MAX_STEPS),
             instruction: custom.instruction.clone(),
@@ -198,22 +188,19 @@ impl Executor {
     fn custom_house(
         &self,
         scene: &SceneSource,
-    ) -> Result<(EpisodeHouse, Arc<PreparedHouse>, Option<AgentPose>), CoreError> {
+    ) -> Result<(PreparedEpisodeHouse, Option<AgentPose>), CoreError> {
         let (house, episode_start) = match scene {
             SceneSource::Generated {
                 seed,
                 rooms,
                 asset_split,
             } => {
-                let split: AssetSplit =
-                    asset_split
-                        .as_deref()
-                        .unwrap_or("test")
-                        .parse()
-                        .map_err(|e| {
-                            CoreError::invalid_argument(format!("custom.scene.asset_split: {e}"))
-                        })?;
-                (EpisodeHouse::new(*seed, rooms.unwrap_or(4), split), None)
+                let split = asset_split.as_deref().unwrap_or("test");
+                let house =
+                    EpisodeHouse::generated(*seed, rooms.unwrap_or(4), split).map_err(|e| {
+                        CoreError::invalid_argument(format!("custom.scene.asset_split: {e}"))
+                    })?;
+                (house, None)
             }
             SceneSource::HouseJson { name, json } => {
                 if json.trim().is_empty() {
@@ -245,11 +232,9 @@ impl Executor {
                 (episode.house.clone(), Some(episode.start_pose))
             }
         };
-        let prepared = self
-            .houses
-            .house(&house, &self.agent)
+        let house = PreparedEpisodeHouse::prepare(&*self.houses, house, &self.agent)
             .map_err(bench_error)?;
-        Ok((house, prepared, episode_start))
+        Ok((house, episode_start))
     }
 
     /// The house of a `scene` that is not generated, prepared (its house id and room count the
@@ -258,16 +243,11 @@ impl Executor {
         &self,
         scene: SceneSource,
         what: &str,
-    ) -> Result<(EpisodeHouse, Arc<PreparedHouse>, Option<AgentPose>), CoreError> {
-        let mut house = EpisodeHouse::of_scene(scene, String::new(), 0);
-        let prepared = self
-            .houses
-            .house(&house, &self.agent)
+    ) -> Result<(PreparedEpisodeHouse, Option<AgentPose>), CoreError> {
+        let house = PreparedEpisodeHouse::prepare_scene(&*self.houses, scene, &self.agent)
             .map_err(bench_error)
             .map_err(|e| CoreError::new(e.kind, format!("{what}: {}", e.message)))?;
-        house.house_id = prepared.scene.house_id.clone();
-        house.rooms = prepared.scene.rooms.len() as u32;
-        Ok((house, prepared, None))
+        Ok((house, None))
     }
 
     /// The agent settings of `spec`'s method.
@@ -496,26 +476,6 @@ pub const CUSTOM_HOUSE_NAME: &str = "custom-house";
 /// Len_max of a custom episode when the run gives none (the paper's 50).
 pub const DEFAULT_MAX_STEPS: u32 = 50;
 
-/// A navigable cell centre of `grid` drawn with `seed`, facing a multiple of 30°.
-fn random_start(grid: &tpmddn_simulator::nav::NavGrid, seed: u64) -> Option<AgentPose> {
-    use rand::{Rng, SeedableRng};
-    let free: Vec<(usize, usize)> = (0..grid.rows)
-        .flat_map(|r| (0..grid.cols).map(move |c| (c, r)))
-        .filter(|&(c, r)| grid.is_free(c, r))
-        .collect();
-    if free.is_empty() {
-        return None;
-    }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let (c, r) = free[rng.random_range(0..free.len())];
-    let [x, z] = grid.center_of(c, r);
-    Some(AgentPose::new(
-        x,
-        z,
-        f64::from(rng.random_range(0..12u32)) * 30.0,
-    ))
-}
-
 fn bench_error(e: BenchError) -> CoreError {
     match e {
         BenchError::Simulator(e) => e,
@@ -637,6 +597,14 @@ impl RunExecutor for Executor {
             .houses
             .house(&episode.house, &self.agent)
             .map_err(bench_error)?;
-        picture::trajectory_picture(&house.scene, &episode, run, max_side_px)
+        let steps = picture::drawn_steps(&run.steps);
+        trajectory_picture(
+            &house,
+            &episode,
+            &run.record,
+            &steps,
+            &run.targets,
+            max_side_px,
+        )
     }
 }
