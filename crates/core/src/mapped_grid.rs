@@ -22,7 +22,9 @@
 
 use crate::error::CoreError;
 use crate::perception::{Grid, GridCells, GridLayer};
-use crate::planning::{FailureEvent, GridCell, GridGeometry, PlannerSettings, PlanningGrid};
+use crate::planning::{
+    FailureEvent, GridCell, GridGeometry, PlannerSettings, PlanningGrid, half_diagonal,
+};
 use crate::{Action, ActionFeedback, AgentPose};
 
 /// The planning grid of MASMap `grids` (which must hold a `Navigable` and an `Obstacle` layer
@@ -116,11 +118,6 @@ pub struct Marked {
     pub obstacle_cells: usize,
     /// Navigable cells that are no longer navigable.
     pub cleared_cells: usize,
-}
-
-/// Half the diagonal of a cell of side `cell_m`, metres.
-pub fn half_diagonal(cell_m: f64) -> f64 {
-    cell_m * std::f64::consts::FRAC_1_SQRT_2
 }
 
 fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

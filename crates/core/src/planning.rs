@@ -17,6 +17,12 @@ use crate::{Action, ActionFeedback, AgentPose, CoreError, ErrorKind, Frame};
 /// Most cells a planning grid may have (4096 × 4096): about 200 m × 200 m at 5 cm.
 pub const MAX_GRID_CELLS: usize = 4096 * 4096;
 
+/// Half the diagonal of a square cell of side `cell_m` metres, metres: how far the cell's
+/// farthest point is from its centre (the planner's grids inflate obstacles by it).
+pub fn half_diagonal(cell_m: f64) -> f64 {
+    cell_m * std::f64::consts::FRAC_1_SQRT_2
+}
+
 /// The shape and placement of a grid on the floor plane (see the module docs for the layout).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GridGeometry {
@@ -335,9 +341,9 @@ impl Default for PlannerSettings {
             block_segment_waypoints: 3,
             block_correct: true,
             beyond_correct: true,
-            move_step_m: 0.25,
-            rotate_step_deg: 30.0,
-            agent_radius_m: 0.2,
+            move_step_m: crate::body::MOVE_STEP_M,
+            rotate_step_deg: crate::body::ROTATE_STEP_DEG,
+            agent_radius_m: crate::body::AGENT_RADIUS_M,
             loop_radius_m: 0.3,
             loop_repeats: 2,
             goal_radius_m: 1.35,

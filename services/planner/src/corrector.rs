@@ -17,7 +17,7 @@
 use tpmddn_core::planning::{FailureEvent, LoopDetected, PlannerSettings};
 use tpmddn_core::{Action, ActionFeedback, AgentPose};
 
-pub use tpmddn_core::mapped_grid::{Marked, half_diagonal, mark_failure};
+pub use tpmddn_core::mapped_grid::{Marked, mark_failure};
 
 /// The loop this failure closes, if any: it counts the earlier failures in `history` with the
 /// same action and feedback within `settings.loop_radius_m` of `pose`; `settings.loop_repeats`

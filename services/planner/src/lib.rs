@@ -12,8 +12,12 @@
 //!   reads the episode's grids from MASMap when a request carries none.
 //! * [`policy::DetectionPolicy`]: the fast-tempo specialist policy behind the `Policy` port — a
 //!   stand-in for the paper's pretrained DDN network, over ground-truth detections.
-//! * [`ground_truth`]: the planner's grid from the simulator's ground truth (until MASMap's
-//!   grids are used; MASMap's grids become the planner's in `tpmddn_core::mapped_grid`), and [`picture`]: PNGs of plans like the paper's Figure 2.
+//!
+//! The planner's grid from the simulator's ground truth and the navigation tasks it is
+//! evaluated on are `tpmddn_bench::planner_eval`'s; the planning grid from MASMap's grids and
+//! the corrector's failure marks are `tpmddn_core::mapped_grid`'s (the agent builds its grid
+//! with them too); pictures of plans (like the paper's Figure 2) are drawn by `tpmddn plan eval
+//! --pictures`. This crate depends on `tpmddn-core` only.
 //!
 //! Everything here is synchronous, CPU-only and free of IO. Frames and units: the AI2-THOR
 //! world frame (floor x–z, metres; yaw in degrees, 0 faces +z, 90 faces +x).
@@ -25,13 +29,10 @@ pub mod bank;
 pub mod corrector;
 pub mod edt;
 pub mod execute;
-pub mod ground_truth;
 pub mod motion;
-pub mod picture;
 pub mod planner;
 pub mod policy;
 pub mod search;
-pub mod tasks;
 
 pub use affordance::AffordanceMap;
 pub use bank::MappedPlanner;
