@@ -22,7 +22,7 @@ use tpmddn_core::{
 
 use bytes::Bytes;
 
-use crate::runs;
+use crate::run_length;
 use crate::v1 as pb;
 
 /// Tolerance on the orthonormality of a wire rotation and on the last row of a wire transform.
@@ -404,12 +404,12 @@ struct RawBuffers {
 /// The wire frame of `frame` with every field set but the raw `rgb` and `depth_m` buffers,
 /// and which of the two have to be sent raw (their runs would not be smaller).
 fn wire_frame_but_raw_buffers(frame: &Frame) -> (pb::Frame, RawBuffers) {
-    let (instance, instance_runs) = match runs::encode_instance_runs(&frame.instance) {
+    let (instance, instance_runs) = match run_length::encode_instance_runs(&frame.instance) {
         Some(r) => (Bytes::new(), Bytes::from(r)),
         None => (Bytes::from(u32_to_le_bytes(&frame.instance)), Bytes::new()),
     };
-    let depth_runs = runs::encode_depth_runs(&frame.depth_m);
-    let rgb_runs = runs::encode_rgb_runs(&frame.rgb);
+    let depth_runs = run_length::encode_depth_runs(&frame.depth_m);
+    let rgb_runs = run_length::encode_rgb_runs(&frame.rgb);
     let raw = RawBuffers {
         rgb: rgb_runs.is_none(),
         depth: depth_runs.is_none(),
@@ -539,7 +539,7 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
             bytes_per_pixel: 3,
         },
         Vec::from,
-        runs::decode_rgb_runs,
+        run_length::decode_rgb_runs,
     )?;
     let depth_m = shape.decode(
         PixelBuffer {
@@ -550,7 +550,7 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
             bytes_per_pixel: 4,
         },
         |raw| f32_from_le_bytes(&raw),
-        runs::decode_depth_runs,
+        run_length::decode_depth_runs,
     )?;
     let instance = shape.decode(
         PixelBuffer {
@@ -561,7 +561,7 @@ pub fn frame_from_wire(frame: pb::Frame, field: &str) -> Result<Frame, CoreError
             bytes_per_pixel: 4,
         },
         |raw| u32_from_le_bytes(&raw),
-        runs::decode_instance_runs,
+        run_length::decode_instance_runs,
     )?;
     let intrinsics_field = path(field, "intrinsics");
     let intrinsics: Intrinsics = required(frame.intrinsics, &intrinsics_field)?.into();

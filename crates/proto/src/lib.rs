@@ -8,7 +8,8 @@
 //! * [`simulator`]: [`SimulatorGrpc`], the server adapter of any
 //!   [`tpmddn_core::ports::Simulator`], and [`SimulatorClient`], a client that implements the
 //!   same port, so callers run the same code in one process or across machines.
-//! * [`runs`]: the run-length coding of a frame's RGB, instance and depth buffers on the wire.
+//! * [`run_length`]: the run-length coding of a frame's RGB, instance and depth buffers on the
+//!   wire.
 //! * [`bank`]: `tpmddn.v1.MemoryBankInfo`, which memory bank a service works on.
 //! * [`bounds`]: the bounds of every request of the mapping, decision, planner, policy and
 //!   detector services.
@@ -35,7 +36,7 @@ pub mod detector;
 pub mod malloc;
 pub mod mapping;
 pub mod planner;
-pub mod runs;
+pub mod run_length;
 pub mod server;
 pub mod serving;
 pub mod simulator;

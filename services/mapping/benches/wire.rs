@@ -14,7 +14,7 @@ use tpmddn_core::Frame;
 use tpmddn_proto::convert::{
     f32_to_le_bytes, frames_from_wire, matrix_from_isometry, u32_to_le_bytes,
 };
-use tpmddn_proto::runs;
+use tpmddn_proto::run_length;
 use tpmddn_proto::v1 as pb;
 
 /// The message of `frame` built field by field, its depth and its RGB and segmentation each
@@ -27,19 +27,19 @@ fn message(frame: &Frame, depth_runs: bool, other_runs: bool) -> pb::Frame {
     };
     let (depth_m, depth_coded) = runs_or_raw(
         depth_runs
-            .then(|| runs::encode_depth_runs(&frame.depth_m))
+            .then(|| run_length::encode_depth_runs(&frame.depth_m))
             .flatten(),
         &|| f32_to_le_bytes(&frame.depth_m),
     );
     let (rgb, rgb_runs) = runs_or_raw(
         other_runs
-            .then(|| runs::encode_rgb_runs(&frame.rgb))
+            .then(|| run_length::encode_rgb_runs(&frame.rgb))
             .flatten(),
         &|| frame.rgb.clone(),
     );
     let (instance, instance_runs) = runs_or_raw(
         other_runs
-            .then(|| runs::encode_instance_runs(&frame.instance))
+            .then(|| run_length::encode_instance_runs(&frame.instance))
             .flatten(),
         &|| u32_to_le_bytes(&frame.instance),
     );
@@ -122,9 +122,9 @@ fn bench(c: &mut Criterion) {
             frames
                 .iter()
                 .map(|f| {
-                    runs::encode_rgb_runs(&f.rgb).map_or(0, |r| r.len())
-                        + runs::encode_instance_runs(&f.instance).map_or(0, |r| r.len())
-                        + runs::encode_depth_runs(&f.depth_m).map_or(0, |r| r.len())
+                    run_length::encode_rgb_runs(&f.rgb).map_or(0, |r| r.len())
+                        + run_length::encode_instance_runs(&f.instance).map_or(0, |r| r.len())
+                        + run_length::encode_depth_runs(&f.depth_m).map_or(0, |r| r.len())
                 })
                 .sum::<usize>()
         })
