@@ -14,8 +14,10 @@ use tpmddn_core::leaderboard::{
 };
 use tpmddn_core::{CoreError, ErrorKind};
 
+use crate::SqlMemoryBank;
+use crate::error::{corrupt, db};
+use crate::rows::{get_u32, now_ms};
 use crate::runs::placeholders;
-use crate::{SqlMemoryBank, corrupt, db, get_u32, now_ms};
 
 /// Longest submission id, participant, method or split accepted, bytes.
 const MAX_NAME_BYTES: usize = 200;
@@ -67,7 +69,7 @@ impl<'r> FromRow<'r, AnyRow> for SubmissionRowSql {
             episodes_submitted: get_u32(row, "episodes_submitted")?,
             scores,
             metrics_json: row.try_get("metrics_json")?,
-            error: crate::stored_error(row)?,
+            error: crate::rows::stored_error(row)?,
             submitted_ms: row.try_get("submitted_ms")?,
             scored_ms: row.try_get("scored_ms")?,
         }))

@@ -114,3 +114,31 @@ pub fn migrator(dialect: Dialect) -> Migrator {
             .collect(),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::migrations;
+
+    #[test]
+    fn every_migration_file_is_embedded() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../migrations");
+        for (dir, embedded) in [
+            ("sqlite", migrations::SQLITE),
+            ("postgres", migrations::POSTGRES),
+        ] {
+            let mut files: Vec<String> = std::fs::read_dir(root.join(dir))
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .filter(|n| n.ends_with(".sql"))
+                .collect();
+            files.sort();
+            assert_eq!(files.len(), embedded.len(), "{dir}: {files:?}");
+            for (file, (version, _, sql)) in files.iter().zip(embedded) {
+                let v: i64 = file.split('_').next().unwrap().parse().unwrap();
+                assert_eq!(v, *version, "{dir}/{file}");
+                let on_disk = std::fs::read_to_string(root.join(dir).join(file)).unwrap();
+                assert_eq!(&on_disk, sql, "{dir}/{file}");
+            }
+        }
+    }
+}

@@ -13,7 +13,9 @@ use tpmddn_core::runs::{
     RunPage, RunRow, RunState, RunStore,
 };
 
-use crate::{SqlMemoryBank, corrupt, db, get_u32, now_ms};
+use crate::SqlMemoryBank;
+use crate::error::{corrupt, db};
+use crate::rows::{get_u32, now_ms};
 
 const RUN_COLUMNS: &str = "seq, run_id, request_id, state, submitter, label, spec_json, \
      request_json, episodes_json, episodes_total, episodes_done, episodes_failed, summary_json, \
@@ -51,7 +53,7 @@ impl<'r> FromRow<'r, AnyRow> for RunRowSql {
                 episodes_done: get_u32(row, "episodes_done")?,
                 episodes_failed: get_u32(row, "episodes_failed")?,
                 summary_json: row.try_get("summary_json")?,
-                error: crate::stored_error(row)?,
+                error: crate::rows::stored_error(row)?,
                 created_ms: row.try_get("created_ms")?,
                 started_ms: row.try_get("started_ms")?,
                 finished_ms: row.try_get("finished_ms")?,
