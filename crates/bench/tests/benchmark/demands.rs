@@ -1,8 +1,6 @@
 //! Loading the demand catalogue: the fixture loads; every kind of bad line is an error naming
 //! the line.
 
-mod common;
-
 use tpmddn_bench::{BenchError, DemandCatalogue};
 use tpmddn_simulator::Catalogue;
 
@@ -28,7 +26,7 @@ fn assert_line_error(text: &str, line: usize, needle: &str) {
 
 #[test]
 fn the_fixture_loads_with_its_types_and_categories() {
-    let c = common::fixture_demands();
+    let c = crate::common::fixture_demands();
     assert_eq!(c.len(), 60);
     assert_eq!(
         c.get("rest-sit-soft").unwrap().objects,
@@ -107,7 +105,7 @@ fn an_empty_catalogue_is_an_error() {
 
 #[test]
 fn the_committed_catalogue_is_valid_when_present() {
-    let path = common::committed_demands_path();
+    let path = crate::common::committed_demands_path();
     if !path.exists() {
         eprintln!("data/demands/demands.jsonl is absent; skipping");
         return;

@@ -1,8 +1,6 @@
 //! MASMap against the simulator's ground truth in generated houses (val assets): panoramas at
 //! several random navigable poses per house.
 
-mod support;
-
 use std::sync::Arc;
 
 use tpmddn_core::memory::MemoryBank;
@@ -12,7 +10,7 @@ use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_simulator::SimulatorEngine;
 
-use support::{EngineMapper, SimHouse};
+use crate::support::{EngineMapper, SimHouse};
 
 const HOUSES: [u64; 3] = [11, 12, 13];
 const POSES: usize = 4;

@@ -1,6 +1,4 @@
 //! Shared helpers: the small demand fixture and mini splits generated from it.
-#![allow(dead_code)]
-
 use std::path::PathBuf;
 
 use tpmddn_bench::DemandCatalogue;

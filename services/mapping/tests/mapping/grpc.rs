@@ -5,8 +5,6 @@
 //! The database is Postgres when `DATABASE_URL` is a `postgres://` URL, else one SQLite file
 //! opened by both replicas (separate pools).
 
-mod support;
-
 use std::sync::Arc;
 
 use tonic::service::Routes;
@@ -21,7 +19,7 @@ use tpmddn_proto::mapping::{MappingClient, serve_mapping};
 use tpmddn_proto::v1 as pb;
 use tpmddn_simulator::SimulatorEngine;
 
-use support::SimHouse;
+use crate::support::SimHouse;
 
 /// Starts a mapping server over `engine`; returns its endpoint and the stop switch.
 async fn serve(engine: MappingEngine) -> (String, tokio::sync::oneshot::Sender<()>) {

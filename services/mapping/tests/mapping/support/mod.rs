@@ -1,7 +1,5 @@
 //! Test support: simulator houses as evaluation houses, a mapper over a memory bank.
 
-#![allow(dead_code)]
-
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 

@@ -1,8 +1,6 @@
 //! The instruction composer: fluent, capitalised, one period at the end, the clauses in order,
 //! varied shapes, seeded.
 
-mod common;
-
 use std::collections::BTreeSet;
 
 use rand::SeedableRng;
@@ -30,7 +28,7 @@ fn clause_at(text: &str, clause: &str, from: usize) -> Option<usize> {
 
 #[test]
 fn instructions_are_capitalised_sentences_with_every_clause_in_order() {
-    let catalogue = common::fixture_demands();
+    let catalogue = crate::common::fixture_demands();
     let all = catalogue.demands();
     for n in MIN_SUBTASKS..=MAX_SUBTASKS {
         for seed in 0..150u64 {
@@ -60,7 +58,7 @@ fn instructions_are_capitalised_sentences_with_every_clause_in_order() {
 
 #[test]
 fn shapes_connectives_and_ordering_words_vary() {
-    let catalogue = common::fixture_demands();
+    let catalogue = crate::common::fixture_demands();
     let all = catalogue.demands();
     let mut openings = BTreeSet::new();
     let mut ordering = BTreeSet::new();
@@ -97,7 +95,7 @@ fn shapes_connectives_and_ordering_words_vary() {
 
 #[test]
 fn gerund_shapes_read_well() {
-    let catalogue = common::fixture_demands();
+    let catalogue = crate::common::fixture_demands();
     let d = catalogue.get("rest-sit-soft").unwrap();
     let e = catalogue.get("cook-boil-water").unwrap();
     let f = catalogue.get("clean-unclog").unwrap();
@@ -118,7 +116,7 @@ fn gerund_shapes_read_well() {
 
 #[test]
 fn the_same_seed_gives_the_same_instruction() {
-    let catalogue = common::fixture_demands();
+    let catalogue = crate::common::fixture_demands();
     let demands = pick(catalogue.demands(), 3, 4);
     let a = compose_instruction(&demands, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
     let b = compose_instruction(&demands, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
@@ -127,7 +125,7 @@ fn the_same_seed_gives_the_same_instruction() {
 
 #[test]
 fn too_few_or_too_many_sub_demands_are_refused() {
-    let catalogue = common::fixture_demands();
+    let catalogue = crate::common::fixture_demands();
     let all = catalogue.demands();
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     assert!(compose_instruction(&pick(all, 0, 1), &mut rng).is_err());
@@ -136,7 +134,7 @@ fn too_few_or_too_many_sub_demands_are_refused() {
 
 #[test]
 fn the_committed_catalogue_composes_cleanly() {
-    let path = common::committed_demands_path();
+    let path = crate::common::committed_demands_path();
     if !path.exists() {
         eprintln!("data/demands/demands.jsonl is absent; skipping");
         return;

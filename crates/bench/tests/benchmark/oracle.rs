@@ -1,8 +1,6 @@
 //! The reference agents through the evaluator: the oracle scores SR = ISR = 100% in exactly
 //! its planned number of steps; the random agent is reproducible.
 
-mod common;
-
 use std::sync::Arc;
 
 use tpmddn_bench::agents::{OracleAgent, RandomAgent};
@@ -40,7 +38,7 @@ async fn oracle_is_perfect(episodes: &[Episode]) {
 
 #[tokio::test]
 async fn the_oracle_completes_every_mini_episode() {
-    for split in common::mini_splits() {
+    for split in crate::common::mini_splits() {
         oracle_is_perfect(&split.episodes).await;
     }
 }
@@ -48,7 +46,7 @@ async fn the_oracle_completes_every_mini_episode() {
 /// Every episode of every committed split.
 #[tokio::test]
 async fn the_oracle_completes_every_committed_episode() {
-    let dir = common::committed_dir();
+    let dir = crate::common::committed_dir();
     if !split_path(&dir, "test").exists() {
         eprintln!("data/tpmddn-v1 is absent; skipping");
         return;
@@ -64,7 +62,7 @@ async fn the_oracle_completes_every_committed_episode() {
 }
 #[tokio::test]
 async fn the_random_agent_is_seeded_and_respects_the_budget() {
-    let split = common::mini_splits().remove(2);
+    let split = crate::common::mini_splits().remove(2);
     let engine = Arc::new(SimulatorEngine::default());
     let eval = evaluator(&engine);
     let a = eval
@@ -93,7 +91,7 @@ async fn the_random_agent_is_seeded_and_respects_the_budget() {
 
 #[tokio::test]
 async fn a_dataset_that_does_not_match_the_house_is_an_error_record() {
-    let mut split = common::mini_splits().remove(2);
+    let mut split = crate::common::mini_splits().remove(2);
     let ep = &mut split.episodes[0];
     ep.subtasks[0].objects[0].id += 1000;
     let engine = Arc::new(SimulatorEngine::default());
@@ -116,7 +114,7 @@ async fn a_dataset_that_does_not_match_the_house_is_an_error_record() {
 async fn a_replayed_oracle_trajectory_scores_the_same_and_a_short_one_gives_up() {
     use std::collections::BTreeMap;
     use tpmddn_bench::agents::{Decision, ReplayAgent};
-    let split = common::mini_splits().remove(2);
+    let split = crate::common::mini_splits().remove(2);
     let engine = Arc::new(SimulatorEngine::default());
     let eval = evaluator(&engine);
     let oracle = eval
@@ -170,7 +168,7 @@ fn the_dataset_resolves_episodes_for_the_simulator() {
     use tpmddn_bench::Dataset;
     use tpmddn_core::ports::EpisodeResolver;
     use tpmddn_core::scene::SceneSource;
-    let splits = common::mini_splits();
+    let splits = crate::common::mini_splits();
     let ep = splits[2].episodes[1].clone();
     let d = Dataset::new(splits);
     let (source, pose) = d.resolve("test", &ep.episode_id).unwrap();
@@ -189,7 +187,7 @@ async fn a_simulator_with_the_dataset_opens_sessions_by_episode() {
     use tpmddn_bench::Dataset;
     use tpmddn_core::ports::Simulator;
     use tpmddn_core::scene::{AgentConfig, SceneSource, SessionSpec};
-    let splits = common::mini_splits();
+    let splits = crate::common::mini_splits();
     let ep = splits[2].episodes[0].clone();
     let engine = SimulatorEngine::default().with_episodes(Arc::new(Dataset::new(splits)));
     let info = engine

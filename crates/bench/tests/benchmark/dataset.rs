@@ -3,8 +3,6 @@
 //! identical, and loading rejects bad files naming the line. Runs on mini splits from the
 //! fixture catalogue, and on the committed dataset when it is present.
 
-mod common;
-
 use std::collections::BTreeSet;
 
 use tpmddn_bench::HouseSource;
@@ -51,7 +49,7 @@ fn check_rules(splits: &[Split], strict_sizes: bool) {
         };
         assert_eq!(s.header.settings.asset_split, want);
         assert!(s.episodes.iter().all(|e| e.house.asset_split == want));
-        let pool = common::pool_of(&s.header.split);
+        let pool = crate::common::pool_of(&s.header.split);
         for id in s.demand_ids() {
             assert_eq!(DemandPool::of(id), pool, "{id} in {}", s.header.split);
         }
@@ -129,9 +127,9 @@ fn check_rules(splits: &[Split], strict_sizes: bool) {
 
 #[test]
 fn mini_splits_follow_the_rules_and_regenerate_byte_for_byte() {
-    let a = common::mini_splits();
+    let a = crate::common::mini_splits();
     check_rules(&a, false);
-    let b = common::mini_splits();
+    let b = crate::common::mini_splits();
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.to_jsonl().unwrap(), y.to_jsonl().unwrap());
     }
@@ -163,8 +161,8 @@ fn the_standard_plans_are_as_documented() {
 }
 
 fn mini_test_text() -> String {
-    let demands = common::fixture_demands();
-    let plan = common::mini_plans().into_iter().nth(2).unwrap();
+    let demands = crate::common::fixture_demands();
+    let plan = crate::common::mini_plans().into_iter().nth(2).unwrap();
     let (split, _) = generate_split(
         &plan,
         &demands,
@@ -252,7 +250,7 @@ fn loading_rejects_bad_files_naming_the_line() {
 
 #[test]
 fn the_committed_dataset_follows_the_rules() {
-    let dir = common::committed_dir();
+    let dir = crate::common::committed_dir();
     if !split_path(&dir, "test").exists() {
         eprintln!("data/tpmddn-v1 is absent; skipping");
         return;
@@ -267,8 +265,8 @@ fn the_committed_dataset_follows_the_rules() {
 /// Regenerates the committed `test` and `test-long` splits and compares bytes (all four:
 /// `tpmddn dataset generate --check`, or this test with `--ignored`).
 fn regenerates(names: &[&str]) {
-    let dir = common::committed_dir();
-    let demands_path = common::committed_demands_path();
+    let dir = crate::common::committed_dir();
+    let demands_path = crate::common::committed_demands_path();
     if !split_path(&dir, "test").exists() || !demands_path.exists() {
         eprintln!("data/tpmddn-v1 or the demand catalogue is absent; skipping");
         return;

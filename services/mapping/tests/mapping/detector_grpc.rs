@@ -2,8 +2,6 @@
 //! (`tpmddn_proto::detector::serve_detector`) and used through `DetectorClient`: the client
 //! gets exactly the in-process detections, and MASMap builds the same object memory with it.
 
-mod support;
-
 use std::sync::Arc;
 
 use async_trait::async_trait;
@@ -17,7 +15,7 @@ use tpmddn_memory::SqlMemoryBank;
 use tpmddn_proto::detector::{DetectorClient, serve_detector};
 use tpmddn_simulator::SimulatorEngine;
 
-use support::SimHouse;
+use crate::support::SimHouse;
 
 /// The ground-truth detector behind the wire. A served detector gets RGB only, so this one
 /// recovers each request image's frame (with its instance segmentation) by its RGB among the
