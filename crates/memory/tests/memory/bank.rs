@@ -654,6 +654,12 @@ fn crash_child() {
 #[test]
 fn a_crash_mid_commit_loses_nothing_committed() {
     let exe = std::env::current_exe().unwrap();
+    // This test's binary names its tests by module path without the crate's name.
+    let child = module_path!()
+        .split_once("::")
+        .map_or("crash_child".to_string(), |(_, module)| {
+            format!("{module}::crash_child")
+        });
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -665,7 +671,7 @@ fn a_crash_mid_commit_loses_nothing_committed() {
         let status = std::process::Command::new(&exe)
             .args([
                 "--exact",
-                "crash_child",
+                &child,
                 "--ignored",
                 "--nocapture",
                 "--test-threads=1",
