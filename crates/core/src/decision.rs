@@ -34,6 +34,10 @@ pub const DEFAULT_EXCLUSION_RADIUS_M: f64 = 0.5;
 /// The target-memory name of an exploration target (`<explore, (x, z), feedback>`).
 pub const EXPLORE_TARGET: &str = "explore";
 
+/// The embedded reasoner backend's name in [`ReasonerSpec::backend`]: the backend of a run
+/// that names none (`heuristic` is accepted as another name for it).
+pub const EMBEDDED_BACKEND: &str = "embedded";
+
 /// One subtask of a long-horizon instruction: a basic requirement with a task preference.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Subtask {

@@ -177,6 +177,14 @@ impl Grid {
     }
 }
 
+/// The ground-truth detector's name in [`MappingSettings::segmenter`]: the simulator's
+/// instance segmentation, a mapper's default.
+pub const GROUND_TRUTH_SEGMENTER: &str = "ground-truth";
+
+/// The seeded noisy detector's name in [`MappingSettings::segmenter`] (misses, false
+/// positives, confusions, depth noise).
+pub const NOISY_SEGMENTER: &str = "noisy";
+
 /// How MASMap processes frames (the wire's `MappingSettings`, with its defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MappingSettings {

@@ -26,10 +26,10 @@ use std::time::Instant;
 use async_trait::async_trait;
 use serde_json::json;
 use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, CallLog, DecisionRole, Decomposition, EXPLORE_TARGET, EpisodeContext,
-    Exclusion, ExploreDirection, LocateAnswer, LocateDecision, LocateLlm, LocateRequest,
-    LocateTarget, N_TOLERANCE, ReasonerCall, ReasonerUsage, StatusAnswer, StatusMllm,
-    StatusRequest, Subtask,
+    BreakLlm, BreakRequest, CallLog, DecisionRole, Decomposition, EMBEDDED_BACKEND, EXPLORE_TARGET,
+    EpisodeContext, Exclusion, ExploreDirection, LocateAnswer, LocateDecision, LocateLlm,
+    LocateRequest, LocateTarget, N_TOLERANCE, ReasonerCall, ReasonerUsage, StatusAnswer,
+    StatusMllm, StatusRequest, Subtask,
 };
 use tpmddn_core::memory::{ObjectMemoryEntry, TargetFeedback};
 use tpmddn_core::{CoreError, Frame};
@@ -48,9 +48,9 @@ use crate::roles::{prepare_locate, prepare_status};
 use crate::schema::{MAX_SUBTASKS, explore_point};
 use crate::store::now_ms;
 
-/// The backend's name in [`tpmddn_core::decision::ReasonerSpec::backend`] (`heuristic` is
-/// accepted as another name for it).
-pub const BACKEND_NAME: &str = "embedded";
+/// The backend's name in [`tpmddn_core::decision::ReasonerSpec::backend`] (core's
+/// [`EMBEDDED_BACKEND`]).
+pub use tpmddn_core::decision::EMBEDDED_BACKEND as BACKEND_NAME;
 
 /// The model the backend runs.
 pub const MODEL_NAME: &str = "all-MiniLM-L6-v2";
@@ -308,7 +308,7 @@ impl EmbeddedBackend {
             episode_id: episode_id.to_string(),
             step,
             role,
-            backend: BACKEND_NAME.to_string(),
+            backend: EMBEDDED_BACKEND.to_string(),
             model: MODEL_NAME.to_string(),
             prompt_version: format!("{METHOD_VERSION}.{}", role.name()),
             request: request.to_string(),
@@ -330,7 +330,7 @@ impl EmbeddedBackend {
 
 fn usage(latency_s: f64) -> ReasonerUsage {
     ReasonerUsage {
-        backend: BACKEND_NAME.to_string(),
+        backend: EMBEDDED_BACKEND.to_string(),
         model: MODEL_NAME.to_string(),
         calls: 1,
         latency_s,

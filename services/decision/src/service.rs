@@ -9,8 +9,9 @@ use std::sync::Arc;
 
 use async_trait::async_trait;
 use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, Decomposition, EpisodeContextSource, LocateAnswer, LocateLlm,
-    LocateRequest, Reasoner, ReasonerSpec, ReasonerUsage, StatusAnswer, StatusMllm, StatusRequest,
+    BreakLlm, BreakRequest, Decomposition, EMBEDDED_BACKEND, EpisodeContextSource, LocateAnswer,
+    LocateLlm, LocateRequest, Reasoner, ReasonerSpec, ReasonerUsage, StatusAnswer, StatusMllm,
+    StatusRequest,
 };
 use tpmddn_core::{CoreError, ErrorKind};
 
@@ -18,7 +19,7 @@ use tpmddn_core::{CoreError, ErrorKind};
 pub const MAX_INSTRUCTION_BYTES: usize = 16 * 1024;
 
 /// Other names accepted for backends (`heuristic` is the contract's name of the embedded one).
-const ALIASES: [(&str, &str); 2] = [("heuristic", "embedded"), ("default", "")];
+const ALIASES: [(&str, &str); 2] = [("heuristic", EMBEDDED_BACKEND), ("default", "")];
 
 /// The decision modules over named backends.
 #[derive(Clone)]

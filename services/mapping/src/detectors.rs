@@ -22,10 +22,11 @@ use tpmddn_core::{CoreError, Frame};
 use crate::cloud::PixelDivider;
 use crate::engine::run_cpu_bound;
 
-/// Name of the ground-truth detector, as `MappingSettings.segmenter` names it.
-pub const GROUND_TRUTH: &str = "ground-truth";
-/// Name of the noisy detector.
-pub const NOISY: &str = "noisy";
+/// Name of the ground-truth detector, as `MappingSettings.segmenter` names it (core's
+/// [`tpmddn_core::perception::GROUND_TRUTH_SEGMENTER`]).
+pub use tpmddn_core::perception::GROUND_TRUTH_SEGMENTER as GROUND_TRUTH;
+/// Name of the noisy detector (core's [`tpmddn_core::perception::NOISY_SEGMENTER`]).
+pub use tpmddn_core::perception::NOISY_SEGMENTER as NOISY;
 
 /// Instances covering fewer pixels than this are not reported by the ground-truth detector.
 pub const GT_MIN_PIXELS: usize = 20;

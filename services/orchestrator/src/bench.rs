@@ -92,10 +92,10 @@ impl Endings {
 }
 
 /// The reasoner backend of a run that names none.
-const DEFAULT_REASONER: &str = tpmddn_decision::embedded::BACKEND_NAME;
+const DEFAULT_REASONER: &str = tpmddn_core::decision::EMBEDDED_BACKEND;
 
 /// The detector of a run that names none (the simulator's instance segmentation).
-const DEFAULT_DETECTOR: &str = tpmddn_mapping::GROUND_TRUTH;
+const DEFAULT_DETECTOR: &str = tpmddn_core::perception::GROUND_TRUTH_SEGMENTER;
 
 /// The paper's constants a benchmark ran with (Table 1 is read at the paper's values; a run
 /// that sets others says so in its report).
