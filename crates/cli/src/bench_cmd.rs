@@ -7,19 +7,16 @@ use std::sync::Arc;
 use anyhow::{Context, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use tpmddn_app::{LocalConfig, ORACLE_TYPES_BACKEND, Transport, dataset_type_oracle};
 use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::generate::split_path;
 use tpmddn_core::planning::PlannerSettings;
 use tpmddn_orchestrator::bench::{markdown, run_bench};
 use tpmddn_orchestrator::executor::{EpisodeRun, EpisodeSelection, RunSpec};
-use tpmddn_orchestrator::runner::{Executor, check_settings};
-use tpmddn_orchestrator::wiring::{
-    LocalConfig, ORACLE_TYPES_BACKEND, dataset_type_oracle, local_reasoner_backends,
-    local_segmenters, local_services, loopback_services,
-};
+use tpmddn_orchestrator::runner::check_settings;
 use tpmddn_orchestrator::{Method, RunExecutor};
-use tpmddn_simulator::{Catalogue, SimulatorEngine};
+use tpmddn_simulator::Catalogue;
 
 use crate::map_cmd::DetectorChoice;
 
@@ -207,17 +204,15 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             noise_seed: args.seed,
             type_oracle,
         };
-        let engine = Arc::new(SimulatorEngine::default());
-        let in_process: Arc<dyn tpmddn_core::ports::Simulator> = engine.clone();
-        let (services, simulator) = match args.wiring {
-            Wiring::InProcess => local_services(&config).await.map(|s| (s, in_process)),
-            Wiring::Grpc => loopback_services(&config).await,
-        }
-        .with_context(|| format!("starting the services over {database_url}"))?;
+        let transport = match args.wiring {
+            Wiring::InProcess => Transport::InProcess,
+            Wiring::Grpc => Transport::LoopbackGrpc,
+        };
         let run_prefix = format!("bench-{}/", std::process::id());
         let executor = Arc::new(
-            Executor::new(dataset, simulator, engine, services, run_prefix)
-                .with_options(local_reasoner_backends(&config), local_segmenters()),
+            tpmddn_app::local_executor(&config, transport, dataset, run_prefix)
+                .await
+                .with_context(|| format!("starting the services over {database_url}"))?,
         );
         let total = executor.resolve(&spec).await?.len() as u64 * u64::from(spec.repeats);
         let bar = ProgressBar::new(total * methods.len() as u64);

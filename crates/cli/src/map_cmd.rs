@@ -13,6 +13,7 @@ use anyhow::{Context, bail};
 use async_trait::async_trait;
 use clap::{Args, Subcommand, ValueEnum};
 use serde_json::json;
+use tpmddn_app::{Detector, mapping_engine, open_bank};
 use tpmddn_bench::Split;
 use tpmddn_bench::generate::split_path;
 use tpmddn_core::memory::{MemoryBank, NewEpisode};
@@ -22,8 +23,7 @@ use tpmddn_core::{AgentPose, CoreError, Frame};
 use tpmddn_mapping::eval::{
     EvalConfig, EvalCounts, EvalHouse, EvalMapper, eval_poses, evaluate_house,
 };
-use tpmddn_mapping::{MappingEngine, NOISY, NoiseConfig, NoisyDetector};
-use tpmddn_memory::SqlMemoryBank;
+use tpmddn_mapping::{MappingEngine, NoisyDetector};
 use tpmddn_simulator::SimulatorEngine;
 use tpmddn_simulator::catalogue::AssetSplit;
 use tpmddn_simulator::engine::PreparedHouse;
@@ -48,43 +48,21 @@ pub enum DetectorChoice {
     Noisy,
 }
 
-impl DetectorChoice {
-    /// The detector's name in `MappingSettings.segmenter` (empty: the engine's default, ground
-    /// truth).
-    pub(crate) fn segmenter(self) -> &'static str {
-        match self {
-            DetectorChoice::Gt => "",
-            DetectorChoice::Noisy => NOISY,
+impl From<DetectorChoice> for Detector {
+    fn from(choice: DetectorChoice) -> Detector {
+        match choice {
+            DetectorChoice::Gt => Detector::GroundTruth,
+            DetectorChoice::Noisy => Detector::Noisy,
         }
     }
 }
 
-/// Opens (and migrates) the memory bank at `url` (`sqlite://FILE?mode=rwc`, `sqlite::memory:`,
-/// `postgres://...`).
-pub(crate) async fn open_bank(url: &str) -> anyhow::Result<Arc<SqlMemoryBank>> {
-    let bank = SqlMemoryBank::connect(url)
-        .await
-        .with_context(|| format!("opening the memory bank {}", tpmddn_memory::redact_url(url)))?;
-    Ok(Arc::new(bank))
-}
-
-/// MASMap over `bank` with the ground-truth detector and the noisy one (seeded `noise_seed`,
-/// also returned for its depth noise), `detector` being the default for requests that name
-/// none.
-pub(crate) fn mapping_engine(
-    bank: Arc<dyn MemoryBank>,
-    detector: DetectorChoice,
-    noise_seed: u64,
-) -> anyhow::Result<(MappingEngine, NoisyDetector)> {
-    let noise = NoisyDetector::new(NoiseConfig {
-        seed: noise_seed,
-        ..NoiseConfig::default()
-    });
-    let mut engine = MappingEngine::new(bank).with_detector(NOISY, Arc::new(noise));
-    if detector == DetectorChoice::Noisy {
-        engine = engine.with_default_detector(NOISY)?;
+impl DetectorChoice {
+    /// The detector's name in `MappingSettings.segmenter` (empty: the engine's default, ground
+    /// truth).
+    pub(crate) fn segmenter(self) -> &'static str {
+        Detector::from(self).segmenter()
     }
-    Ok((engine, noise))
 }
 
 /// What to map.
@@ -217,7 +195,7 @@ impl EvalMapper for Run {
 impl Common {
     async fn run(&self) -> anyhow::Result<Run> {
         let bank: Arc<dyn MemoryBank> = open_bank(&self.database).await?;
-        let (engine, noise) = mapping_engine(bank.clone(), self.detector, self.noise_seed)?;
+        let (engine, noise) = mapping_engine(bank.clone(), self.detector.into(), self.noise_seed)?;
         let settings = MappingSettings {
             segmenter: self.detector.segmenter().to_string(),
             ..MappingSettings::default()

@@ -3,16 +3,16 @@
 //! embedded backend's model files.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use serde_json::json;
+use tpmddn_app::{ReasonerSettings, decision_service};
 use tpmddn_core::AgentPose;
 use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, CallLog, EpisodeContext, LocateDecision, LocateLlm, LocateRequest,
-    Reasoner, ReasonerSpec, ResponseCache, Subtask,
+    BreakLlm, BreakRequest, EpisodeContext, LocateDecision, LocateLlm, LocateRequest, ReasonerSpec,
+    Subtask,
 };
 use tpmddn_decision::eval::{
     all_types_memory, eval_demands, eval_instructions, parse_demands, parse_instructions,
@@ -20,11 +20,7 @@ use tpmddn_decision::eval::{
 };
 use tpmddn_decision::knowledge::builtin_knowledge;
 use tpmddn_decision::model::missing_files;
-use tpmddn_decision::{
-    DecisionService, EmbeddedBackend, EmbeddedConfig, InMemoryCallLog, InMemoryResponseCache,
-    InstallOptions, MemoryBankStore, OpenAiBackend, OpenAiConfig, install_model,
-};
-use tpmddn_memory::SqlMemoryBank;
+use tpmddn_decision::{DecisionService, InstallOptions, OpenAiConfig, install_model};
 
 /// Which reasoner to use and how to reach it.
 #[derive(Debug, Clone, Args)]
@@ -190,82 +186,55 @@ fn object_types() -> anyhow::Result<Vec<String>> {
         .collect())
 }
 
+impl ReasonerArgs {
+    /// The backends these flags ask for; a flag out of range is an error naming it.
+    fn settings(&self) -> anyhow::Result<ReasonerSettings> {
+        let backend = self.backend.trim().to_ascii_lowercase();
+        let openai = match backend.as_str() {
+            "embedded" | "heuristic" => None,
+            "openai" => {
+                let Some(url) = self.openai_base_url.clone() else {
+                    bail!("--backend openai needs --openai-base-url (or TPMDDN_OPENAI_BASE_URL)");
+                };
+                if !(self.openai_timeout_s.is_finite() && self.openai_timeout_s > 0.0) {
+                    bail!("--openai-timeout-s must be a positive number of seconds");
+                }
+                let mut config = OpenAiConfig::new(url, self.openai_model.clone());
+                config.api_key_env.clone_from(&self.openai_api_key_env);
+                config.timeout = Duration::from_secs_f64(self.openai_timeout_s);
+                config.max_retries = self.openai_retries;
+                config.max_concurrency = self.openai_concurrency;
+                config.send_images = !self.openai_no_images;
+                Some(config)
+            }
+            _ => bail!(
+                "unknown --backend {:?}; expected `embedded` or `openai`",
+                self.backend
+            ),
+        };
+        Ok(ReasonerSettings {
+            model_dir: model_dir(self.model_dir.clone()),
+            openai,
+            fallback: self.fallback,
+        })
+    }
+
+    /// The settings of [`ReasonerArgs::settings`], with the embedded model installed when
+    /// they load it and its files are missing.
+    pub(crate) fn settings_with_model(&self) -> anyhow::Result<ReasonerSettings> {
+        let settings = self.settings()?;
+        if settings.uses_embedded() {
+            ensure_model(&settings.model_dir)?;
+        }
+        Ok(settings)
+    }
+}
+
 /// The decision service the arguments describe (calls logged in memory, answers cached in
 /// memory), and the reasoner spec to send.
 fn build(args: &ReasonerArgs) -> anyhow::Result<(DecisionService, ReasonerSpec)> {
-    Ok((build_service(args, None)?, ReasonerSpec::default()))
-}
-
-/// The decision service the arguments describe. With a memory bank, calls are logged in it,
-/// answers cached in it, and requests without a context read their episode's context from it;
-/// without one, calls and answers stay in memory.
-pub(crate) fn build_service(
-    args: &ReasonerArgs,
-    bank: Option<Arc<SqlMemoryBank>>,
-) -> anyhow::Result<DecisionService> {
-    let backend = args.backend.trim().to_ascii_lowercase();
-    let wants_embedded = matches!(backend.as_str(), "embedded" | "heuristic") || args.fallback;
-    let store = bank.map(|b| Arc::new(MemoryBankStore::new(b)));
-    let log: Arc<dyn CallLog> = match &store {
-        Some(s) => s.clone(),
-        None => Arc::new(InMemoryCallLog::default()),
-    };
-    let cache: Arc<dyn ResponseCache> = match &store {
-        Some(s) => s.clone(),
-        None => Arc::new(InMemoryResponseCache::default()),
-    };
-    let mut service: Option<DecisionService> = None;
-    if wants_embedded {
-        let dir = model_dir(args.model_dir.clone());
-        ensure_model(&dir)?;
-        let config = EmbeddedConfig {
-            model_dir: dir,
-            ..EmbeddedConfig::default()
-        };
-        let embedded =
-            EmbeddedBackend::load(config, log.clone()).context("loading the embedded reasoner")?;
-        service = Some(DecisionService::new(
-            tpmddn_decision::embedded::BACKEND_NAME,
-            Arc::new(embedded),
-        ));
-    }
-    if backend == "openai" {
-        let Some(url) = args.openai_base_url.clone() else {
-            bail!("--backend openai needs --openai-base-url (or TPMDDN_OPENAI_BASE_URL)");
-        };
-        if !(args.openai_timeout_s.is_finite() && args.openai_timeout_s > 0.0) {
-            bail!("--openai-timeout-s must be a positive number of seconds");
-        }
-        let mut config = OpenAiConfig::new(url, args.openai_model.clone());
-        config.api_key_env.clone_from(&args.openai_api_key_env);
-        config.timeout = Duration::from_secs_f64(args.openai_timeout_s);
-        config.max_retries = args.openai_retries;
-        config.max_concurrency = args.openai_concurrency;
-        config.send_images = !args.openai_no_images;
-        let openai = Arc::new(OpenAiBackend::new(config, cache, log)?) as Arc<dyn Reasoner>;
-        let name = tpmddn_decision::openai::BACKEND_NAME;
-        service = Some(match service {
-            Some(s) => {
-                let s = s.with_backend(name, openai).with_default(name)?;
-                if args.fallback {
-                    s.with_fallback(tpmddn_decision::embedded::BACKEND_NAME)?
-                } else {
-                    s
-                }
-            }
-            None => DecisionService::new(name, openai),
-        });
-    } else if !matches!(backend.as_str(), "embedded" | "heuristic") {
-        bail!(
-            "unknown --backend {:?}; expected `embedded` or `openai`",
-            args.backend
-        );
-    }
-    let service = service.context("no backend configured")?;
-    Ok(match store {
-        Some(s) => service.with_context_source(s),
-        None => service,
-    })
+    let service = decision_service(&args.settings_with_model()?, None)?;
+    Ok((service, ReasonerSpec::default()))
 }
 
 /// Runs a `reason` command.

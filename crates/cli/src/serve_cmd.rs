@@ -5,6 +5,9 @@
 //! and reflection beside its services, sits behind the guards of `--request-timeout` and the
 //! other flags of [`GuardArgs`], and on Ctrl-C or SIGTERM stops every server and worker of the
 //! process together, drains open calls within `--shutdown-grace`, and exits 0.
+//!
+//! The services themselves are built by the composition root, `tpmddn_app::serve`, from the
+//! settings these flags give; this module binds, serves and stops them.
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -13,17 +16,14 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use tonic::service::Routes;
-use tpmddn_core::memory::MemoryBank;
-use tpmddn_simulator::SimulatorEngine;
-
+use tpmddn_app::serve::{
+    GrpcService, LeaderboardSettings, OrchestratorSettings, SimulatorSettings,
+};
+use tpmddn_app::{AgentPorts, LocalMapping, LocalReasoner, Port};
 use tpmddn_proto::serving::{ServeSettings, Shutdown};
 
-use tpmddn_proto::bank::{
-    BANK_INFO_SERVICE_NAME, BankIdentity, bank_info_service, check_same_bank,
-};
-
-use crate::map_cmd::{DetectorChoice, mapping_engine, open_bank};
-use crate::reason_cmd::{ReasonerArgs, build_service};
+use crate::map_cmd::DetectorChoice;
+use crate::reason_cmd::ReasonerArgs;
 use crate::serve_guards::{GuardArgs, Serving};
 
 /// `tpmddn serve`: the guards of every server (flags that may come before or after the
@@ -212,32 +212,25 @@ async fn serve_simulator(
     settings: &ServeSettings,
     shutdown: &Shutdown,
 ) -> anyhow::Result<()> {
-    use tpmddn_proto::simulator::{Listener, SessionLimits, SimulatorSessions};
-    let engine = Arc::new(SimulatorEngine::new(
-        tpmddn_simulator::Catalogue::embedded(),
-        args.max_sessions,
-    ));
-    let limits = SessionLimits {
-        idle_timeout: args.session_idle_timeout,
-        max_per_caller: args.max_sessions_per_caller,
+    let service_settings = SimulatorSettings {
+        max_sessions: args.max_sessions,
+        limits: tpmddn_proto::simulator::SessionLimits {
+            idle_timeout: args.session_idle_timeout,
+            max_per_caller: args.max_sessions_per_caller,
+        },
     };
-    limits.validate()?;
-    let sessions = SimulatorSessions::new(engine, limits);
-    let names = [tpmddn_proto::SIMULATOR_SERVICE_NAME];
-    let agent = Routes::new(sessions.service(Listener::Agent));
+    let listeners = tpmddn_app::serve::simulator(&service_settings)?;
     let Some(trusted_listen) = &args.trusted_listen else {
         return serve(
             "simulator",
             &args.listen,
             &args.metrics,
-            agent,
-            &names,
+            listeners.agent,
             settings,
             shutdown,
         )
         .await;
     };
-    let trusted = Routes::new(sessions.service(Listener::Trusted));
     let no_metrics = MetricsArgs {
         metrics_listen: None,
     };
@@ -246,8 +239,7 @@ async fn serve_simulator(
             "simulator",
             &args.listen,
             &args.metrics,
-            agent,
-            &names,
+            listeners.agent,
             settings,
             shutdown
         ),
@@ -255,8 +247,7 @@ async fn serve_simulator(
             "simulator trusted",
             trusted_listen,
             &no_metrics,
-            trusted,
-            &names,
+            listeners.trusted,
             settings,
             shutdown
         ),
@@ -299,32 +290,24 @@ pub struct LeaderboardArgs {
 }
 
 async fn serve_leaderboard(args: LeaderboardArgs, ctx: &Serving) -> anyhow::Result<()> {
-    use tpmddn_leaderboard::grpc::{LEADERBOARD_SERVICE_NAME, leaderboard_service};
-    use tpmddn_leaderboard::{LeaderboardService, Replayer, rest};
-    let dataset = Arc::new(load_dataset(&args.data)?);
-    let store = open_bank(&args.bank.database_url).await?;
-    let houses = Arc::new(SimulatorEngine::default());
-    let simulator: Arc<dyn tpmddn_core::ports::Simulator> = match &args.simulator {
-        Some(url) => Arc::new(tpmddn_proto::simulator::SimulatorClient::connect(url).await?),
-        None => houses.clone(),
-    };
-    let replayer = Replayer::new(dataset, simulator, houses, Default::default())?;
-    let service = LeaderboardService::start(store, Arc::new(replayer)).await?;
+    let leaderboard = tpmddn_app::serve::leaderboard(LeaderboardSettings {
+        database_url: args.bank.database_url,
+        data: args.data,
+        simulator: Port::remote_or(args.simulator, ()),
+    })
+    .await?;
     let http = bind("leaderboard http", &args.http_listen).await?;
-    let app = rest::rest_router(service.clone());
-    spawn_rest(app, http, &ctx.api_settings, &ctx.shutdown);
-    let routes = Routes::new(leaderboard_service(service.clone()));
+    spawn_rest(leaderboard.rest, http, &ctx.api_settings, &ctx.shutdown);
     let result = serve(
         "leaderboard",
         &args.listen,
         &args.metrics,
-        routes,
-        &[LEADERBOARD_SERVICE_NAME],
+        leaderboard.grpc,
         &ctx.api_settings,
         &ctx.shutdown,
     )
     .await;
-    service.shutdown().await;
+    leaderboard.service.shutdown().await;
     result
 }
 
@@ -374,94 +357,43 @@ pub struct OrchestratorArgs {
     metrics: MetricsArgs,
 }
 
-/// Loads every split of the dataset folder `dir`.
-fn load_dataset(dir: &std::path::Path) -> anyhow::Result<tpmddn_bench::episode::Dataset> {
-    let types = tpmddn_simulator::Catalogue::embedded().object_types();
-    let mut splits = Vec::new();
-    for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
-        let path = entry?.path();
-        if path.extension().is_some_and(|e| e == "jsonl") {
-            splits.push(
-                tpmddn_bench::Split::load(&path, types)
-                    .with_context(|| format!("loading {}", path.display()))?,
-            );
-        }
-    }
-    if splits.is_empty() {
-        anyhow::bail!("no dataset splits (*.jsonl) in {}", dir.display());
-    }
-    Ok(tpmddn_bench::episode::Dataset::new(splits))
-}
-
 async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Result<()> {
-    use tpmddn_orchestrator::agent::Services;
-    use tpmddn_orchestrator::api::grpc::{EPISODES_SERVICE_NAME, episodes_service};
-    use tpmddn_orchestrator::api::{RunManager, rest};
-    use tpmddn_orchestrator::wiring::{local_mapper, local_reasoner};
-    let dataset = Arc::new(load_dataset(&args.data)?);
-    let sql = open_bank(&args.bank.database_url).await?;
-    let identity = bank_identity(&sql);
-    // A mapping or decision service on another bank would split each episode's state.
-    for (what, url) in [("mapping", &args.mapping), ("decision", &args.decision)] {
-        if let Some(url) = url {
-            check_same_bank(what, url, sql.bank_id()).await?;
-        }
-    }
-    let bank: Arc<dyn MemoryBank> = sql.clone();
-    let mapper: Arc<dyn tpmddn_core::perception::Mapper> = match &args.mapping {
-        Some(url) => Arc::new(tpmddn_proto::mapping::MappingClient::connect(url).await?),
-        None => local_mapper(bank.clone(), args.noise_seed),
-    };
-    let reasoner: Arc<dyn tpmddn_core::decision::Reasoner> = match &args.decision {
-        Some(url) => Arc::new(tpmddn_proto::decision::DecisionClient::connect(url).await?),
+    let decision = match args.decision {
+        Some(url) => Port::Remote(url),
         None => {
-            let dir = args
+            let model_dir = args
                 .model_dir
-                .clone()
                 .unwrap_or_else(tpmddn_decision::default_model_dir);
-            crate::reason_cmd::ensure_model(&dir)?;
-            let bank = bank.clone();
-            tokio::task::spawn_blocking(move || local_reasoner(bank, dir, None)).await??
+            crate::reason_cmd::ensure_model(&model_dir)?;
+            Port::Local(LocalReasoner {
+                model_dir,
+                type_oracle: None,
+            })
         }
     };
-    let (planner, policy): (
-        Arc<dyn tpmddn_core::planning::Planner>,
-        Arc<dyn tpmddn_core::planning::Policy>,
-    ) = match &args.planner {
-        Some(url) => (
-            Arc::new(tpmddn_proto::planner::PlannerClient::connect(url).await?),
-            Arc::new(tpmddn_proto::planner::PolicyClient::connect(url).await?),
+    let ports = AgentPorts {
+        mapping: Port::remote_or(
+            args.mapping,
+            LocalMapping {
+                noise_seed: args.noise_seed,
+            },
         ),
-        None => (
-            Arc::new(tpmddn_planner::AffordancePlanner),
-            Arc::new(tpmddn_planner::DetectionPolicy::default()),
-        ),
+        decision,
+        planner: Port::remote_or(args.planner, ()),
     };
-    let houses = Arc::new(SimulatorEngine::default());
-    let simulator: Arc<dyn tpmddn_core::ports::Simulator> = match &args.simulator {
-        Some(url) => Arc::new(tpmddn_proto::simulator::SimulatorClient::connect(url).await?),
-        None => houses.clone(),
-    };
-    let services = Services {
-        mapper,
-        reasoner,
-        planner,
-        policy,
-        bank,
-    };
-    let executor = Arc::new(tpmddn_orchestrator::runner::Executor::new(
-        dataset,
-        simulator,
-        houses,
-        services,
-        "orchestrator/",
-    ));
-    let settings = tpmddn_orchestrator::api::RunSettings {
-        workers: args.run_workers,
-        failed_episode_threshold: args.failed_episode_threshold,
-        ..Default::default()
-    };
-    let manager = RunManager::start_with(sql, executor, settings).await?;
+    let orchestrator = tpmddn_app::serve::orchestrator(OrchestratorSettings {
+        database_url: args.bank.database_url,
+        data: args.data,
+        simulator: Port::remote_or(args.simulator, ()),
+        ports,
+        run: tpmddn_orchestrator::api::RunSettings {
+            workers: args.run_workers,
+            failed_episode_threshold: args.failed_episode_threshold,
+            ..Default::default()
+        },
+    })
+    .await?;
+    let manager = orchestrator.manager;
     // On the signal the workers stop taking episodes and those in progress get the grace to
     // finish, while the servers drain their calls.
     let draining = {
@@ -476,16 +408,12 @@ async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Re
         })
     };
     let http = bind("orchestrator http", &args.http_listen).await?;
-    let app = rest::rest_router(manager.clone());
-    spawn_rest(app, http, &ctx.api_settings, &ctx.shutdown);
-    let routes =
-        Routes::new(episodes_service(manager.clone())).add_service(bank_info_service(identity));
+    spawn_rest(orchestrator.rest, http, &ctx.api_settings, &ctx.shutdown);
     let result = serve(
         "orchestrator",
         &args.listen,
         &args.metrics,
-        routes,
-        &[EPISODES_SERVICE_NAME, BANK_INFO_SERVICE_NAME],
+        orchestrator.grpc,
         &ctx.api_settings,
         &ctx.shutdown,
     )
@@ -499,18 +427,6 @@ async fn serve_orchestrator(args: OrchestratorArgs, ctx: &Serving) -> anyhow::Re
     result
 }
 
-/// What a service tells callers of its memory bank.
-fn bank_identity(bank: &tpmddn_memory::SqlMemoryBank) -> BankIdentity {
-    BankIdentity {
-        bank_id: bank.bank_id().to_string(),
-        dialect: match bank.dialect() {
-            tpmddn_memory::Dialect::Sqlite => "sqlite",
-            tpmddn_memory::Dialect::Postgres => "postgres",
-        }
-        .to_string(),
-    }
-}
-
 /// Binds `listen` and announces the bound address on stdout as `<name> listening on ADDR`.
 async fn bind(name: &str, listen: &str) -> anyhow::Result<tokio::net::TcpListener> {
     let listener = tokio::net::TcpListener::bind(listen)
@@ -522,18 +438,20 @@ async fn bind(name: &str, listen: &str) -> anyhow::Result<tokio::net::TcpListene
     Ok(listener)
 }
 
-/// Serves `routes` (the application services) with gRPC health (SERVING for `serving`) and
-/// reflection on `listen` behind the guards of `settings` until `shutdown`, plus `/metrics`
-/// when asked.
+/// Serves `service` with gRPC health (SERVING for its names) and reflection on `listen` behind
+/// the guards of `settings` until `shutdown`, plus `/metrics` when asked.
 async fn serve(
     name: &str,
     listen: &str,
     metrics: &MetricsArgs,
-    routes: Routes,
-    serving: &[&str],
+    service: GrpcService,
     settings: &ServeSettings,
     shutdown: &Shutdown,
 ) -> anyhow::Result<()> {
+    let GrpcService {
+        routes,
+        names: serving,
+    } = service;
     let listener = bind(name, listen).await?;
     let routes = match &metrics.metrics_listen {
         Some(addr) => {
@@ -552,7 +470,7 @@ async fn serve(
         None => routes,
     };
     let (router, health) =
-        tpmddn_proto::server::grpc_router_with(routes, serving, settings).await?;
+        tpmddn_proto::server::grpc_router_with(routes, &serving, settings).await?;
     let reporter = health.clone();
     let names: Vec<String> = serving.iter().map(|s| s.to_string()).collect();
     let stopping = shutdown.wait();
@@ -587,39 +505,21 @@ pub fn run(cli: ServeCli) -> anyhow::Result<()> {
                 mapping,
                 metrics,
             } => {
-                use tpmddn_proto::planner::{
-                    PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME, planner_service, policy_service,
-                };
-                let planner: Arc<dyn tpmddn_core::planning::Planner> = match &mapping {
-                    Some(url) => Arc::new(tpmddn_planner::MappedPlanner::new(Arc::new(
-                        tpmddn_proto::mapping::MappingClient::connect(url).await?,
-                    ))),
-                    None => Arc::new(tpmddn_planner::AffordancePlanner),
-                };
-                let routes = Routes::new(planner_service(planner)).add_service(policy_service(
-                    Arc::new(tpmddn_planner::DetectionPolicy::default()),
-                ));
-                let names = [PLANNER_SERVICE_NAME, POLICY_SERVICE_NAME];
-                serve(
-                    "planner", &listen, &metrics, routes, &names, settings, shutdown,
-                )
-                .await
+                let service = tpmddn_app::serve::planner(mapping.as_deref()).await?;
+                serve("planner", &listen, &metrics, service, settings, shutdown).await
             }
             ServeCommand::Mapping(args) => {
-                use tpmddn_proto::mapping::{MAPPING_SERVICE_NAME, mapping_service};
-                let sql = open_bank(&args.bank.database_url).await?;
-                let identity = bank_identity(&sql);
-                let bank: Arc<dyn MemoryBank> = sql;
-                let (engine, _noise) = mapping_engine(bank, args.detector, args.noise_seed)?;
-                let routes = Routes::new(mapping_service(Arc::new(engine)))
-                    .add_service(bank_info_service(identity));
-                let names = [MAPPING_SERVICE_NAME, BANK_INFO_SERVICE_NAME];
+                let service = tpmddn_app::serve::mapping(
+                    &args.bank.database_url,
+                    args.detector.into(),
+                    args.noise_seed,
+                )
+                .await?;
                 serve(
                     "mapping",
                     &args.listen,
                     &args.metrics,
-                    routes,
-                    &names,
+                    service,
                     settings,
                     shutdown,
                 )
@@ -628,36 +528,19 @@ pub fn run(cli: ServeCli) -> anyhow::Result<()> {
             ServeCommand::Orchestrator(args) => serve_orchestrator(args, &ctx).await,
             ServeCommand::Leaderboard(args) => serve_leaderboard(args, &ctx).await,
             ServeCommand::Decision(args) => {
-                use tpmddn_proto::decision::{
-                    BREAK_LLM_SERVICE_NAME, LOCATE_LLM_SERVICE_NAME, STATUS_MLLM_SERVICE_NAME,
-                    break_llm_service, locate_llm_service, status_mllm_service,
-                };
-                let bank = open_bank(&args.bank.database_url).await?;
-                let identity = bank_identity(&bank);
-                // Loading the model takes a while (and may install it): keep it off the runtime.
+                // Installing the model (when missing) and loading it take a while: both run
+                // off the runtime.
                 let reasoner = args.reasoner.clone();
+                let reasoner = tokio::task::spawn_blocking(move || reasoner.settings_with_model())
+                    .await
+                    .context("building the decision service")??;
                 let service =
-                    tokio::task::spawn_blocking(move || build_service(&reasoner, Some(bank)))
-                        .await
-                        .context("building the decision service")??;
-                tracing::info!(backends = ?service.backend_names(), "decision backends");
-                let service = Arc::new(service);
-                let routes = Routes::new(break_llm_service(Arc::clone(&service)))
-                    .add_service(locate_llm_service(Arc::clone(&service)))
-                    .add_service(status_mllm_service(service))
-                    .add_service(bank_info_service(identity));
-                let names = [
-                    BREAK_LLM_SERVICE_NAME,
-                    LOCATE_LLM_SERVICE_NAME,
-                    STATUS_MLLM_SERVICE_NAME,
-                    BANK_INFO_SERVICE_NAME,
-                ];
+                    tpmddn_app::serve::decision(&args.bank.database_url, reasoner).await?;
                 serve(
                     "decision",
                     &args.listen,
                     &args.metrics,
-                    routes,
-                    &names,
+                    service,
                     settings,
                     shutdown,
                 )

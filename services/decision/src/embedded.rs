@@ -48,10 +48,6 @@ use crate::roles::{prepare_locate, prepare_status};
 use crate::schema::{MAX_SUBTASKS, explore_point};
 use crate::store::now_ms;
 
-/// The backend's name in [`tpmddn_core::decision::ReasonerSpec::backend`] (core's
-/// [`EMBEDDED_BACKEND`]).
-pub use tpmddn_core::decision::EMBEDDED_BACKEND as BACKEND_NAME;
-
 /// The model the backend runs.
 pub const MODEL_NAME: &str = "all-MiniLM-L6-v2";
 

@@ -5,10 +5,12 @@
 //!   baselines made of its parts.
 //! * [`executor`]: what a run is, and the [`executor::RunExecutor`] port through which the
 //!   episodes API and `tpmddn bench` have episodes run.
-//! * [`bench`]: `tpmddn bench`'s method comparison and its report; [`wiring`]: the services
-//!   in one process.
+//! * [`bench`]: `tpmddn bench`'s method comparison and its report.
 //! * [`runner`]: the executor of dataset runs over the ports, and [`picture`]: top-down
 //!   pictures of episodes.
+//!
+//! The services the agents drive are wired (in process, or gRPC clients) by the `tpmddn-app`
+//! crate, the composition root; this crate sees only their ports.
 //!
 //! Frames and units: the AI2-THOR world frame (floor x–z, metres; yaw in degrees about +y).
 
@@ -22,7 +24,6 @@ pub mod executor;
 pub mod method;
 pub mod picture;
 pub mod runner;
-pub mod wiring;
 
 pub use executor::{EpisodeRun, EpisodeSelection, RunExecutor, RunSpec};
 pub use method::Method;

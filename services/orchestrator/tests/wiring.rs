@@ -10,6 +10,7 @@ mod common;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use tpmddn_app::{LocalConfig, local_mapper, local_reasoner, local_services};
 use tpmddn_bench::episode::Dataset;
 use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, Reasoner,
@@ -27,7 +28,6 @@ use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
 use tpmddn_orchestrator::executor::{EpisodeSelection, RunExecutor, RunSpec, Tempo};
 use tpmddn_orchestrator::runner::Executor;
-use tpmddn_orchestrator::wiring::{LocalConfig, local_mapper, local_reasoner, local_services};
 use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
 use tpmddn_proto::decision::{DecisionClient, decision_router};
 use tpmddn_proto::mapping::{MappingClient, mapping_router};
