@@ -192,11 +192,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let concurrency = args.concurrency.unwrap_or_else(|| {
         2 * std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get)
     });
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(concurrency.max(1))
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
+    let runtime = crate::multi_thread_runtime(Some(concurrency.max(1)))?;
     runtime.block_on(async move {
         let config = LocalConfig {
             database_url: database_url.clone(),

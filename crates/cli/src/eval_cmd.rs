@@ -113,9 +113,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             write_error.get_or_insert(e);
         }
     };
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
+    let runtime = crate::current_thread_runtime()?;
     let report = runtime.block_on(evaluator.run(agent.as_mut(), &episodes, 0, &mut on_record));
     bar.finish_and_clear();
     if let Some(e) = write_error {

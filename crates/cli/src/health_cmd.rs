@@ -71,10 +71,7 @@ pub fn run(args: HealthArgs) -> anyhow::Result<()> {
         bail!("--timeout-s must be a positive number of seconds");
     }
     let timeout = Duration::from_secs_f64(args.timeout_s);
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
+    let runtime = crate::current_thread_runtime()?;
     let (status, bank) = runtime.block_on(async {
         let status = tokio::time::timeout(timeout, check(&args.addr, &args.service, timeout))
             .await

@@ -114,16 +114,9 @@ pub struct ShowArgs {
 pub fn run(command: LeaderboardCommand) -> anyhow::Result<()> {
     match command {
         LeaderboardCommand::Submission(args) => make_submission(&args),
-        LeaderboardCommand::Submit(args) => runtime()?.block_on(submit(args)),
-        LeaderboardCommand::Show(args) => runtime()?.block_on(show(args)),
+        LeaderboardCommand::Submit(args) => crate::current_thread_runtime()?.block_on(submit(args)),
+        LeaderboardCommand::Show(args) => crate::current_thread_runtime()?.block_on(show(args)),
     }
-}
-
-fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
 }
 
 /// The episodes' actions in `text` (JSON lines of `tpmddn bench` episode runs, whose record is

@@ -15,6 +15,7 @@ mod scene_cmd;
 mod serve_cmd;
 mod serve_guards;
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
 
@@ -66,7 +67,7 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
-    tpmddn_proto::malloc::keep_freed_memory();
+    keep_freed_memory();
     let cli = Cli::parse();
     let filter = EnvFilter::try_new(&cli.log).unwrap_or_else(|_| EnvFilter::new("warn"));
     tracing_subscriber::fmt()
@@ -94,6 +95,50 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// Makes glibc's malloc keep freed memory in the process. A process that moves frames
+/// allocates and frees buffers of 0.3 to 1 MB all the time (a dozen a panorama, on every
+/// conversion to and from the wire), and by default glibc gives each a fresh mmap whose pages
+/// fault in zeroed, which costs more than the copies themselves (`tpmddn bench` is about 12%
+/// faster in process and 20% faster over gRPC with this). A setting of the whole process, so
+/// the binary's: first thing in `main` (the mapping crate's wire benchmark sets the same).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_memory() {
+    // SAFETY: mallopt only sets malloc parameters (glibc takes its own lock to do so); it
+    // has no memory-safety precondition.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 64 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
+/// Makes glibc's malloc keep freed memory in the process; nothing on this platform.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
+
+/// The async runtime of a command that serves or runs work at once: on `workers` threads, by
+/// default one a core.
+pub(crate) fn multi_thread_runtime(
+    workers: Option<usize>,
+) -> anyhow::Result<tokio::runtime::Runtime> {
+    let mut builder = tokio::runtime::Builder::new_multi_thread();
+    if let Some(n) = workers {
+        builder.worker_threads(n);
+    }
+    builder
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
+/// The async runtime of a command that waits on one thing at a time (a client, an evaluation
+/// loop): on the calling thread.
+pub(crate) fn current_thread_runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
 }
 
 /// The error and its causes joined by ": ", leaving out a cause whose text the message before it

@@ -238,16 +238,9 @@ impl Common {
     }
 }
 
-fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
-}
-
 /// Runs a map command.
 pub fn run(command: MapCommand) -> anyhow::Result<()> {
-    let rt = runtime()?;
+    let rt = crate::multi_thread_runtime(None)?;
     match command {
         MapCommand::Eval(args) => rt.block_on(eval(args)),
         MapCommand::Render(args) => rt.block_on(render(args)),

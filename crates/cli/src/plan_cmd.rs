@@ -165,10 +165,7 @@ fn eval(args: PlanEvalArgs) -> anyhow::Result<()> {
         args.cell_m >= 0.02 && args.cell_m <= 0.2,
         "--cell-m must be in [0.02, 0.2] metres"
     );
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
+    let runtime = crate::current_thread_runtime()?;
     let engine = Arc::new(SimulatorEngine::default());
     let simulator: Arc<dyn Simulator> = engine.clone();
     let agent = AgentConfig::default();

@@ -147,13 +147,6 @@ pub enum ModelsCommand {
     },
 }
 
-fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
-}
-
 fn model_dir(arg: Option<PathBuf>) -> PathBuf {
     arg.unwrap_or_else(tpmddn_decision::default_model_dir)
 }
@@ -246,11 +239,12 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
             reasoner,
         } => {
             let (service, spec) = build(&reasoner)?;
-            let d = runtime()?.block_on(service.decompose(BreakRequest {
-                episode_id: String::new(),
-                instruction,
-                reasoner: spec,
-            }))?;
+            let d =
+                crate::multi_thread_runtime(None)?.block_on(service.decompose(BreakRequest {
+                    episode_id: String::new(),
+                    instruction,
+                    reasoner: spec,
+                }))?;
             if json {
                 crate::print_json(&serde_json::to_value(&d)?)?;
             } else {
@@ -282,7 +276,7 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
                     .collect()
             };
             let memory = all_types_memory(&types);
-            let rt = runtime()?;
+            let rt = crate::multi_thread_runtime(None)?;
             let subtask = Subtask::new(0, demand.clone());
             let answer = rt.block_on(service.locate(LocateRequest {
                 episode_id: String::new(),
@@ -326,7 +320,7 @@ pub fn run(command: ReasonCommand) -> anyhow::Result<()> {
         } => {
             let (service, spec) = build(&reasoner)?;
             let types = object_types()?;
-            let rt = runtime()?;
+            let rt = crate::multi_thread_runtime(None)?;
             if let Some(path) = demands {
                 let items = read_cases(&path, limit, parse_demands)?;
                 let s = rt.block_on(eval_demands(&service, &spec, &types, &items))?;

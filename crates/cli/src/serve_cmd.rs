@@ -490,10 +490,7 @@ async fn serve(
 
 /// Runs a `serve` command until Ctrl-C or SIGTERM.
 pub fn run(cli: ServeCli) -> anyhow::Result<()> {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("starting the async runtime")?;
+    let runtime = crate::multi_thread_runtime(None)?;
     let ServeCli { guards, command } = cli;
     runtime.block_on(async move {
         let ctx = Serving::new(&guards)?;

@@ -13,7 +13,6 @@
 //! * [`bounds`]: the bounds of every request of the mapping, decision, planner, policy and
 //!   detector services.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
-//! * [`malloc`]: [`malloc::keep_freed_memory`], the malloc setting of a process moving frames.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //! * [`serving`]: the guards every server sits behind (timeouts, caps on connections and
 //!   requests in flight with load shedding, message limits, per-token rate limits) and the
@@ -32,7 +31,6 @@ pub mod client;
 pub mod convert;
 pub mod decision;
 pub mod detector;
-pub mod malloc;
 pub mod mapping;
 pub mod planner;
 pub mod runs;

@@ -79,9 +79,20 @@ fn decode(bytes: &[u8]) -> Vec<Frame> {
     frames_from_wire(response.frames, "frames").expect("valid")
 }
 
+/// The malloc setting of the `tpmddn` binary's `main` (glibc keeps freed memory in the process
+/// instead of giving each frame buffer a fresh mmap): without it the decode times depend on
+/// what ran before.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets malloc parameters; it has no memory-safety precondition.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 64 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
 fn bench(c: &mut Criterion) {
-    // As the `tpmddn` binary: without it the decode times depend on what ran before.
-    tpmddn_proto::malloc::keep_freed_memory();
+    keep_freed_memory();
     let frames = common::panorama();
     assert!(
         frames
