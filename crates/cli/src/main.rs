@@ -14,6 +14,7 @@ mod reason_cmd;
 mod scene_cmd;
 mod serve_cmd;
 mod serve_guards;
+mod serve_metrics;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
