@@ -20,7 +20,7 @@ use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
 use tpmddn_bench::picture::trajectory_picture;
 use tpmddn_bench::record::EpisodeRecord;
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
-use tpmddn_core::perception::MappingSettings;
+use tpmddn_core::perception::{GROUND_TRUTH_SEGMENTER, MappingSettings, NOISY_SEGMENTER};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
 use tpmddn_core::scene::SceneSource;
@@ -33,9 +33,6 @@ use crate::executor::{
 };
 use crate::method::Method;
 use crate::picture;
-
-/// The segmenter `awm-noisy` uses (the mapping service's seeded noisy detector).
-pub const NOISY_SEGMENTER: &str = "noisy";
 
 /// Runs episodes of a dataset with any method.
 pub struct Executor {
@@ -76,7 +73,7 @@ impl Executor {
             services,
             agent: AgentConfig::default(),
             reasoner_backends: vec!["embedded".into()],
-            segmenters: vec!["ground-truth".into(), NOISY_SEGMENTER.into()],
+            segmenters: vec![GROUND_TRUTH_SEGMENTER.into(), NOISY_SEGMENTER.into()],
             run_prefix: run_prefix.into(),
         }
     }
