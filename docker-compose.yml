@@ -8,7 +8,7 @@
 # --help` lists them). Healthchecks ask each server's gRPC health service (`tpmddn health`).
 # Optional variables: POSTGRES_PASSWORD, TPMDDN_TAG, TPMDDN_REASONER (embedded | openai),
 # TPMDDN_OPENAI_BASE_URL, TPMDDN_OPENAI_MODEL, OPENAI_API_KEY.
-# crates/cli/tests/deploy_files.rs checks this file offline and runs each service's command.
+# crates/cli/tests/cli/deploy_files.rs checks this file offline and runs each service's command.
 
 x-tpmddn-build: &tpmddn-build
   context: .

@@ -11,12 +11,10 @@
 //! And the orchestrator refuses at start a mapping service that works on another memory bank
 //! (each episode's state would be split between two banks), which `tpmddn health` names.
 
-mod common;
-
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{model_installed, root, run_state, start};
+use crate::common::{model_installed, root, run_state, start};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 

@@ -3,13 +3,10 @@
 //! stored; repeated episode ids run once; unknown reasoner backends and segmenters are refused
 //! at submit, listing the known ones. Real servers on 127.0.0.1:0 over a real SQLite file.
 
-mod common;
-mod run_double;
-
 use std::sync::Arc;
 
+use crate::run_double::{TestDoubleExecutor, grpc_client, http, random_run, servers, servers_with};
 use async_trait::async_trait;
-use run_double::{TestDoubleExecutor, grpc_client, http, random_run, servers, servers_with};
 use tpmddn_bench::episode::Dataset;
 use tpmddn_core::CoreError;
 use tpmddn_core::decision::{
@@ -195,7 +192,7 @@ async fn repeated_episode_ids_run_once_in_the_order_of_their_first_occurrence() 
         .into_inner();
     assert_eq!(wire.episodes_total, 6, "3 episodes × 2 repeats");
     for id in [run["run_id"].as_str().unwrap(), wire.run_id.as_str()] {
-        let done = run_double::wait_terminal(&mut client, id).await;
+        let done = crate::run_double::wait_terminal(&mut client, id).await;
         let order: Vec<(&str, u32)> = done
             .episodes
             .iter()
@@ -382,16 +379,16 @@ impl StatusMllm for NoReasoner {
 
 #[tokio::test]
 async fn unknown_reasoner_backends_and_segmenters_are_refused_at_submit_listing_the_known_ones() {
-    let dataset = Arc::new(Dataset::new([common::val_split()]));
+    let dataset = Arc::new(Dataset::new([crate::support::val_split()]));
     let services =
-        common::in_memory_services(Arc::new(NoReasoner), Arc::new(AffordancePlanner)).await;
+        crate::support::in_memory_services(Arc::new(NoReasoner), Arc::new(AffordancePlanner)).await;
     let engine = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(dataset, engine.clone(), engine, services, "limits/")
         .with_options(
             vec!["embedded".into(), "oracle-types".into()],
             vec!["ground-truth".into()],
         );
-    let s = servers_with(Arc::new(executor), run_double::test_settings()).await;
+    let s = servers_with(Arc::new(executor), crate::run_double::test_settings()).await;
     let base = format!("http://{}", s.rest);
     let mut client = grpc_client(s.grpc).await;
     let mut request = random_run(Vec::new(), 1);

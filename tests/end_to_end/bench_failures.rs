@@ -4,8 +4,6 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 
-mod common;
-
 use async_trait::async_trait;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::record::StopReason;
@@ -89,9 +87,9 @@ impl StatusMllm for NoReasoner {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_episode_that_cannot_run_is_recorded_as_failed_and_the_run_goes_on() {
-    let dataset = Arc::new(Dataset::new([common::val_split()]));
+    let dataset = Arc::new(Dataset::new([crate::support::val_split()]));
     let services =
-        common::in_memory_services(Arc::new(NoReasoner), Arc::new(AffordancePlanner)).await;
+        crate::support::in_memory_services(Arc::new(NoReasoner), Arc::new(AffordancePlanner)).await;
     let simulator = Arc::new(FlakySimulator {
         inner: SimulatorEngine::default(),
         opened: AtomicU32::new(0),

@@ -3,9 +3,6 @@
 //! way: a [`RunManager`] on a real SQLite file, its gRPC and REST servers on 127.0.0.1:0, and
 //! clients.
 
-// Each test binary compiles this module and uses a part of it.
-#![allow(dead_code)]
-
 use std::collections::{HashMap, HashSet};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicUsize, Ordering};

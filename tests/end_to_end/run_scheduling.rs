@@ -5,13 +5,11 @@
 //! episode in progress. Real servers on 127.0.0.1:0 over a real SQLite file, with a test double
 //! of the executor whose episodes end when the test hands out permits (no timing is asserted).
 
-mod run_double;
-
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use run_double::{
+use crate::run_double::{
     TestDoubleExecutor, grpc_client, http, random_run, servers_with, store_at, test_settings,
     wait_for, wait_started, wait_terminal,
 };

@@ -4,8 +4,6 @@
 //! never excludes) the agent explores instead; and an exploration goal the planner cannot take
 //! it nearer is not chosen again either.
 
-mod common;
-
 use std::sync::Arc;
 
 use async_trait::async_trait;
@@ -137,7 +135,7 @@ impl StatusMllm for TwoTargets {
 /// `keeps_moving`, that the agent never turned 12 times in a row and stood at five places at
 /// least in each.
 async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving: bool) {
-    let split = common::val_split();
+    let split = crate::support::val_split();
     let episode_ids: Vec<String> = split
         .episodes
         .iter()
@@ -145,7 +143,8 @@ async fn run_on_doubles(planner: NoPathToObjects, episodes: usize, keeps_moving:
         .map(|e| e.episode_id.clone())
         .collect();
     let dataset = Arc::new(Dataset::new([split]));
-    let services = common::in_memory_services(Arc::new(TwoTargets), Arc::new(planner)).await;
+    let services =
+        crate::support::in_memory_services(Arc::new(TwoTargets), Arc::new(planner)).await;
     let simulator = Arc::new(SimulatorEngine::default());
     let executor = Executor::new(dataset, simulator.clone(), simulator, services, "u/");
     let spec = RunSpec::split("val", Method::Awm);

@@ -4,12 +4,10 @@
 //! is retried and does not count; a resumed run counts the failures stored before. Over REST
 //! and gRPC, with a test double of the executor that fails chosen episodes.
 
-mod run_double;
-
 use std::collections::HashSet;
 use std::sync::Arc;
 
-use run_double::{
+use crate::run_double::{
     TestDoubleExecutor, grpc_client, http, random_run, servers, servers_with, store_at,
     test_settings, wait_for, wait_terminal,
 };
@@ -319,7 +317,7 @@ async fn a_drain_lets_the_episode_in_progress_finish_takes_no_other_and_the_run_
         )
         .await
         .unwrap();
-    run_double::wait_started(&started, 1).await;
+    crate::run_double::wait_started(&started, 1).await;
     // The signal comes while ep-0 is in progress; it then ends within the grace.
     let draining = {
         let manager = manager.clone();
@@ -370,7 +368,7 @@ async fn a_drain_cuts_what_outlasts_the_grace_and_the_run_takes_it_up_again() {
         .submit(episodes(&["ep-0", "ep-1"]), &Submitter::anonymous())
         .await
         .unwrap();
-    run_double::wait_started(&started, 1).await;
+    crate::run_double::wait_started(&started, 1).await;
     let cut = manager.drain(std::time::Duration::from_millis(100)).await;
     assert_eq!(cut, 1);
     assert_eq!(

@@ -2,14 +2,12 @@
 //! [`RunManager`] on a real SQLite file, driving a deterministic test double of the
 //! `RunExecutor` port (`run_double`; it stands in for the agents, which have their own tests).
 
-mod run_double;
-
 use std::collections::HashMap;
 use std::sync::atomic::AtomicUsize;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use run_double::{
+use crate::run_double::{
     TestDoubleExecutor, dataset_request, grpc_client, http, random_run, rest_body, servers,
     store_at, test_settings, wait_terminal,
 };

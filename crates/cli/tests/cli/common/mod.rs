@@ -2,8 +2,6 @@
 //! the address it prints, and killing it when the test ends, passed or not.
 
 // Each test binary compiles this module and uses a part of it.
-#![allow(dead_code)]
-
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};

@@ -6,18 +6,16 @@
 //! Needs the embedded reasoner's model files (AWMSystem runs in process); without them the
 //! test says so and skips, except under CI where that is a failure.
 
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::{Server, model_installed, root, run_state};
+use crate::common::{Server, model_installed, root, run_state};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 
 /// Starts the orchestrator on `db_url` and returns it with its gRPC address.
 fn start(db_url: &str) -> (Server, String) {
     let data = root().join("data/tpmddn-v1");
-    let (server, addr) = common::start(
+    let (server, addr) = crate::common::start(
         "orchestrator",
         &[
             "--listen",

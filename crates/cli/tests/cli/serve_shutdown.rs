@@ -1,12 +1,10 @@
 //! `tpmddn serve` stops on SIGTERM: every server of the process (gRPC, REST, metrics) and its
 //! workers stop together, and the process exits 0.
 
-mod common;
-
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{Server, model_installed, root, start_with};
+use crate::common::{Server, model_installed, root, start_with};
 
 /// Sends SIGTERM and waits (at most 60 s) for the exit status.
 fn terminate(mut server: Server) -> std::process::ExitStatus {

@@ -5,22 +5,16 @@
 //! Needs the embedded reasoner's model files (`tpmddn models install`, which `.ci/run` runs);
 //! without them the tests say so and skip, except under CI where that is a failure.
 
-mod common;
-
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use tpmddn_app::{LocalConfig, local_mapper, local_reasoner, local_services};
-use tpmddn_bench::episode::Dataset;
+use tpmddn_app::{LocalConfig, local_services};
 use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, Reasoner,
     StatusAnswer, StatusMllm, StatusRequest,
 };
-use tpmddn_core::memory::MemoryBank;
-use tpmddn_core::ports::Simulator;
 use tpmddn_core::runs::RunStore;
 use tpmddn_core::{Action, CoreError, ErrorKind};
-use tpmddn_decision::ModelFiles;
 use tpmddn_memory::SqlMemoryBank;
 use tpmddn_orchestrator::Method;
 use tpmddn_orchestrator::agent::Services;
@@ -28,60 +22,13 @@ use tpmddn_orchestrator::api::RunManager;
 use tpmddn_orchestrator::api::grpc::episodes_router;
 use tpmddn_orchestrator::executor::{EpisodeSelection, RunExecutor, RunSpec, Tempo};
 use tpmddn_orchestrator::runner::Executor;
-use tpmddn_planner::{AffordancePlanner, DetectionPolicy};
-use tpmddn_proto::decision::{DecisionClient, decision_router};
-use tpmddn_proto::mapping::{MappingClient, mapping_router};
-use tpmddn_proto::planner::{PlannerClient, PolicyClient, planner_router};
-use tpmddn_proto::server::{simulator_router, spawn_on_loopback};
-use tpmddn_proto::simulator::SimulatorClient;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
 
+use crate::support::{model_dir, serve, served_simulator, spawn_stack, sqlite_url, val_dataset};
+
 const EPISODES: usize = 4;
-
-fn model_dir() -> Option<PathBuf> {
-    let dir = tpmddn_decision::default_model_dir();
-    match ModelFiles::in_dir(&dir) {
-        Ok(_) => Some(dir),
-        Err(e) if std::env::var_os("CI").is_some() => {
-            panic!("CI must install the embedding model (tpmddn models install): {e}")
-        }
-        Err(e) => {
-            eprintln!("SKIPPED: the embedding model is not installed ({e})");
-            None
-        }
-    }
-}
-
-fn val_dataset() -> Arc<Dataset> {
-    Arc::new(Dataset::new([common::val_split()]))
-}
-
-fn sqlite_url(dir: &tempfile::TempDir, name: &str) -> String {
-    format!("sqlite://{}?mode=rwc", dir.path().join(name).display())
-}
-
-async fn serve(router: tonic::transport::server::Router) -> String {
-    let addr = spawn_on_loopback(router).await.expect("a loopback port");
-    format!("http://{addr}")
-}
-
-/// A simulator served as a real gRPC server on port 0, and a client to it.
-async fn served_simulator() -> Arc<dyn Simulator> {
-    let addr = serve(
-        simulator_router(Arc::new(SimulatorEngine::default()))
-            .await
-            .expect("simulator router")
-            .0,
-    )
-    .await;
-    Arc::new(
-        SimulatorClient::connect(&addr)
-            .await
-            .expect("simulator client"),
-    )
-}
 
 /// The local services over a fresh SQLite bank `memory.db` in `dir`.
 async fn memory_db_services(dir: &tempfile::TempDir, model_dir: PathBuf) -> Services {
@@ -229,52 +176,14 @@ async fn grpc_wiring_gives_the_in_process_results() {
 
     // Over gRPC: the simulator, mapping, decision and planner servers, one shared bank file.
     let url = sqlite_url(&dir, "shared.db");
-    // The mapping and decision servers each open their own connection to the shared bank.
-    let mapping_bank: Arc<dyn MemoryBank> =
-        Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
-    let mapper = local_mapper(mapping_bank, 0);
-    let map_addr = serve(mapping_router(mapper).await.expect("mapping router").0).await;
-    let decision_bank: Arc<dyn MemoryBank> =
-        Arc::new(SqlMemoryBank::connect(&url).await.expect("bank"));
-    let decision =
-        local_reasoner(decision_bank, model_dir, None).expect("the embedded reasoner loads");
-    let dec_addr = serve(decision_router(decision).await.expect("decision router").0).await;
-    let plan_addr = serve(
-        planner_router(
-            Arc::new(AffordancePlanner),
-            Arc::new(DetectionPolicy::default()),
-        )
-        .await
-        .expect("planner router")
-        .0,
-    )
-    .await;
-    let reasoner: Arc<dyn Reasoner> = Arc::new(
-        DecisionClient::connect(&dec_addr)
-            .await
-            .expect("decision client"),
-    );
-    let remote = Services {
-        mapper: Arc::new(
-            MappingClient::connect(&map_addr)
-                .await
-                .expect("mapping client"),
-        ),
-        reasoner,
-        planner: Arc::new(
-            PlannerClient::connect(&plan_addr)
-                .await
-                .expect("planner client"),
-        ),
-        policy: Arc::new(
-            PolicyClient::connect(&plan_addr)
-                .await
-                .expect("policy client"),
-        ),
-        bank: Arc::new(SqlMemoryBank::connect(&url).await.expect("bank")),
-    };
-    let simulator = served_simulator().await;
-    let over_grpc = Arc::new(Executor::new(dataset, simulator, houses, remote, "b/"));
+    let stack = spawn_stack(&url, model_dir).await;
+    let over_grpc = Arc::new(Executor::new(
+        dataset,
+        stack.simulator,
+        houses,
+        stack.services,
+        "b/",
+    ));
 
     let mut in_process_awm = Vec::new();
     for method in [Method::Awm, Method::MoDdnLike] {
