@@ -4,6 +4,8 @@
 //! Every instruction starts with a capital and ends with a period; the clauses appear in the
 //! given order, verbatim except that some shapes turn a clause's leading verb into its
 //! gerund ("find ..." -> "finding ...") — only when every such verb is a known one.
+//!
+//! Long by design: the composer's shapes and its verb table are one grammar, kept whole.
 
 use rand::Rng;
 use rand::seq::{IndexedRandom, SliceRandom};

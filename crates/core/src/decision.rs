@@ -14,6 +14,9 @@
 //! [`CallLog`] records every call and its answer, [`ResponseCache`] keeps validated answers so
 //! the same prompt is never sent twice, and [`EpisodeContextSource`] reads an episode's context
 //! when a request does not carry it.
+//!
+//! Long by design: the three decision modules' ports and the types they exchange read best in
+//! one place; about a hundred lines are tests.
 
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};

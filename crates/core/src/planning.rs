@@ -8,6 +8,9 @@
 //! x ∈ [origin_x + col·cell_m, origin_x + (col + 1)·cell_m) and
 //! z ∈ [origin_z + row·cell_m, origin_z + (row + 1)·cell_m); row-major storage, row 0 at the
 //! smallest z (the same layout as the wire's `tpmddn.v1.Grid`).
+//!
+//! Long by design: the planner port's request and answer types belong together, with the grid
+//! they are about; about a hundred lines are the grid's tests.
 
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};

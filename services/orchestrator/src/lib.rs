@@ -5,7 +5,7 @@
 //!   baselines made of its parts.
 //! * [`executor`]: what a run is, and the [`executor::RunExecutor`] port through which the
 //!   episodes API and `tpmddn bench` have episodes run.
-//! * [`bench`]: `tpmddn bench`'s method comparison and its report.
+//! * [`bench`](mod@bench): `tpmddn bench`'s method comparison and its report.
 //! * [`runner`]: the executor of dataset runs over the ports (custom episodes' houses and
 //!   episode pictures come from `tpmddn_bench::{custom, picture}`), and [`picture`]: the
 //!   tempo colours of those pictures.
