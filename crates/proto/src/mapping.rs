@@ -4,6 +4,9 @@
 //!
 //! The mapper's state lives in the memory bank keyed by episode id, so several servers over one
 //! database serve the same episodes.
+//!
+//! Long by design: its code (conversions, server and client of one service) is under 600 lines;
+//! the unit test of the client's frame relay makes up the rest.
 
 use std::future::Future;
 use std::sync::Arc;
