@@ -9,40 +9,34 @@
 //! ([`DecisionError::Timeout`], [`DecisionError::Unreachable`], [`DecisionError::Http`],
 //! [`DecisionError::BadAnswer`]); other 4xx answers are not retried. Every attempt is written
 //! to the call log; calls and tokens are counted.
+//!
+//! One file a concern: the configuration, the backend and its call loop (cache, retries,
+//! records) here; one HTTP attempt in `transport`; the three ports in `ports`.
+
+mod ports;
+mod transport;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use async_trait::async_trait;
-use base64::Engine;
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
 use tokio::sync::Semaphore;
-use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, CallLog, Decomposition, LocateAnswer, LocateLlm, LocateRequest,
-    ReasonerCall, ReasonerSpec, ReasonerUsage, ResponseCache, StatusAnswer, StatusMllm,
-    StatusRequest,
-};
-use tpmddn_core::{CoreError, Frame};
+use tpmddn_core::decision::{CallLog, ReasonerCall, ReasonerSpec, ReasonerUsage, ResponseCache};
 
-use crate::detections::{describe, detections};
 use crate::error::DecisionError;
-use crate::prompts::{
-    BREAK_V1, LOCATE_V1, Prompt, STATUS_V1, locate_values, subtasks_text, target_memory_text,
-};
-use crate::roles::{prepare_locate, prepare_status};
-use crate::schema::{parse_break, parse_locate, parse_status};
+use crate::prompts::Prompt;
 use crate::store::now_ms;
+
+pub use ports::{frame_data_url, frame_png};
+use transport::{Failure, final_error};
 
 /// The backend's name in [`ReasonerSpec::backend`] and usage reports.
 pub const BACKEND_NAME: &str = "openai";
 
 /// The environment variable holding the API key, by default.
 pub const DEFAULT_API_KEY_ENV: &str = "OPENAI_API_KEY";
-
-/// Largest response body read, bytes.
-const MAX_BODY_BYTES: usize = 4 * 1024 * 1024;
 
 /// How the backend talks to its endpoint.
 #[derive(Clone, PartialEq)]
@@ -172,14 +166,6 @@ impl std::fmt::Debug for OpenAiBackend {
             .field("api_key", &self.api_key.as_ref().map(|_| "<set>"))
             .finish_non_exhaustive()
     }
-}
-
-/// One failed attempt, kept to build the final error.
-enum Failure {
-    Timeout,
-    Unreachable(String),
-    Http(u16, String),
-    Bad(String),
 }
 
 /// Who is calling, for records.
@@ -434,122 +420,6 @@ impl OpenAiBackend {
             tracing::warn!(error = %e.message, "cannot record the reasoner call");
         }
     }
-
-    /// One HTTP attempt: the answer's content and (prompt, completion) tokens.
-    async fn send(&self, url: &str, body: &Value) -> Result<(String, (u64, u64)), Failure> {
-        let _permit = self
-            .limit
-            .acquire()
-            .await
-            .map_err(|_| Failure::Unreachable("the backend is shutting down".into()))?;
-        let mut request = self.http.post(url).json(body).timeout(self.config.timeout);
-        if let Some(key) = &self.api_key {
-            request = request.bearer_auth(key);
-        }
-        let exchange = async {
-            let response = request.send().await.map_err(transport_failure)?;
-            let status = response.status().as_u16();
-            let bytes = read_limited(response).await?;
-            Ok::<_, Failure>((status, bytes))
-        };
-        // reqwest's timeout covers the exchange; this outer one also bounds a stalled body.
-        let (status, bytes) =
-            match tokio::time::timeout(self.config.timeout + Duration::from_millis(250), exchange)
-                .await
-            {
-                Ok(r) => r?,
-                Err(_) => return Err(Failure::Timeout),
-            };
-        let text = String::from_utf8_lossy(&bytes).into_owned();
-        if !(200..300).contains(&status) {
-            return Err(Failure::Http(status, excerpt(&text, 300)));
-        }
-        let value: Value = serde_json::from_str(&text).map_err(|e| {
-            Failure::Bad(format!(
-                "the server's response is not JSON ({e}): {}",
-                excerpt(&text, 200)
-            ))
-        })?;
-        let content = value["choices"][0]["message"]["content"]
-            .as_str()
-            .ok_or_else(|| {
-                Failure::Bad(format!(
-                    "the response has no choices[0].message.content: {}",
-                    excerpt(&text, 200)
-                ))
-            })?
-            .to_string();
-        let tokens = (
-            value["usage"]["prompt_tokens"].as_u64().unwrap_or(0),
-            value["usage"]["completion_tokens"].as_u64().unwrap_or(0),
-        );
-        Ok((content, tokens))
-    }
-}
-
-fn transport_failure(e: reqwest::Error) -> Failure {
-    if e.is_timeout() {
-        Failure::Timeout
-    } else {
-        let mut msg = e.to_string();
-        let mut source = std::error::Error::source(&e);
-        while let Some(s) = source {
-            msg.push_str(&format!(": {s}"));
-            source = s.source();
-        }
-        Failure::Unreachable(msg)
-    }
-}
-
-async fn read_limited(mut response: reqwest::Response) -> Result<Vec<u8>, Failure> {
-    let mut out = Vec::new();
-    while let Some(chunk) = response.chunk().await.map_err(transport_failure)? {
-        if out.len() + chunk.len() > MAX_BODY_BYTES {
-            return Err(Failure::Bad(format!(
-                "the response is larger than {MAX_BODY_BYTES} bytes"
-            )));
-        }
-        out.extend_from_slice(&chunk);
-    }
-    Ok(out)
-}
-
-fn final_error(f: &Failure, url: &str, attempts: u32, timeout: Duration) -> DecisionError {
-    match f {
-        Failure::Timeout => DecisionError::Timeout {
-            url: url.to_string(),
-            attempts,
-            timeout,
-        },
-        Failure::Unreachable(m) => DecisionError::Unreachable {
-            url: url.to_string(),
-            attempts,
-            message: m.clone(),
-        },
-        Failure::Http(status, body) => DecisionError::Http {
-            url: url.to_string(),
-            status: *status,
-            attempts,
-            body: body.clone(),
-        },
-        Failure::Bad(m) => DecisionError::BadAnswer {
-            attempts,
-            message: m.clone(),
-        },
-    }
-}
-
-/// At most `max` bytes of `text` (on a char boundary), one line.
-fn excerpt(text: &str, max: usize) -> String {
-    let one_line: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
-    if one_line.len() <= max {
-        return one_line;
-    }
-    let mut end = max;
-    while !one_line.is_char_boundary(end) {
-        end -= 1;
-    }
-    format!("{}...", &one_line[..end])
 }
 
 /// The cache key of a request: SHA-256 of the endpoint, the prompt version and the body
@@ -578,148 +448,6 @@ fn redact_images(body: &Value) -> Value {
                 .collect(),
         ),
         other => other.clone(),
-    }
-}
-
-/// The frame's RGB as a PNG file.
-pub fn frame_png(frame: &Frame) -> Result<Vec<u8>, DecisionError> {
-    let mut out = Vec::new();
-    {
-        let mut encoder = png::Encoder::new(&mut out, frame.width, frame.height);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder
-            .write_header()
-            .map_err(|e| DecisionError::Inference(format!("encoding the frame as PNG: {e}")))?;
-        writer
-            .write_image_data(&frame.rgb)
-            .map_err(|e| DecisionError::Inference(format!("encoding the frame as PNG: {e}")))?;
-    }
-    Ok(out)
-}
-
-/// The frame as a `data:image/png;base64,...` URL.
-pub fn frame_data_url(frame: &Frame) -> Result<String, DecisionError> {
-    let png = frame_png(frame)?;
-    Ok(format!(
-        "data:image/png;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(png)
-    ))
-}
-
-fn system_and_user(prompt: &Prompt, user: Value) -> Vec<Value> {
-    vec![
-        json!({"role": "system", "content": prompt.system()}),
-        json!({"role": "user", "content": user}),
-    ]
-}
-
-#[async_trait]
-impl BreakLlm for OpenAiBackend {
-    async fn decompose(&self, request: BreakRequest) -> Result<Decomposition, CoreError> {
-        let instruction = request.instruction.trim();
-        if instruction.is_empty() {
-            return Err(CoreError::invalid_argument("instruction is empty"));
-        }
-        let types = self.config.object_types.join(", ");
-        let user = BREAK_V1.render_user(&[("instruction", instruction), ("object_types", &types)]);
-        let known = &self.config.object_types;
-        let (subtasks, usage) = self
-            .complete(
-                CallMeta {
-                    episode_id: &request.episode_id,
-                    step: 0,
-                    prompt: BREAK_V1,
-                },
-                &request.reasoner,
-                system_and_user(&BREAK_V1, Value::String(user)),
-                |content| parse_break(content, known),
-            )
-            .await?;
-        Ok(Decomposition {
-            status: vec![false; subtasks.len()],
-            subtasks,
-            usage,
-        })
-    }
-}
-
-#[async_trait]
-impl LocateLlm for OpenAiBackend {
-    async fn locate(&self, request: LocateRequest) -> Result<LocateAnswer, CoreError> {
-        let (context, exclusions, extra) = prepare_locate(&request, self.config.n_tolerance)?;
-        let values = locate_values(&context, extra.as_deref());
-        let refs: Vec<(&str, &str)> = values.iter().map(|(k, v)| (*k, v.as_str())).collect();
-        let user = LOCATE_V1.render_user(&refs);
-        let (choice, usage) = self
-            .complete(
-                CallMeta {
-                    episode_id: &request.episode_id,
-                    step: context.step,
-                    prompt: LOCATE_V1,
-                },
-                &request.reasoner,
-                system_and_user(&LOCATE_V1, Value::String(user)),
-                |content| parse_locate(content, &context, &exclusions),
-            )
-            .await?;
-        Ok(LocateAnswer {
-            subtask_index: choice.subtask_index,
-            decision: choice.decision,
-            reason: choice.reason,
-            usage,
-        })
-    }
-}
-
-#[async_trait]
-impl StatusMllm for OpenAiBackend {
-    async fn update_status(&self, request: StatusRequest) -> Result<StatusAnswer, CoreError> {
-        let context = prepare_status(&request)?;
-        let seen = describe(&detections(&request.frame));
-        let distance = format!(
-            "{:.2}",
-            request
-                .success_distance_m
-                .unwrap_or(self.config.success_distance_m)
-        );
-        let user = STATUS_V1.render_user(&[
-            ("instruction", context.instruction.as_str()),
-            (
-                "subtasks",
-                &subtasks_text(&context.subtasks, &context.status),
-            ),
-            ("target_memory", &target_memory_text(&context.target_memory)),
-            ("detections", &seen),
-            ("success_distance_m", &distance),
-        ]);
-        let content = if self.config.send_images {
-            let url = frame_data_url(&request.frame)?;
-            json!([
-                {"type": "text", "text": user},
-                {"type": "image_url", "image_url": {"url": url}},
-            ])
-        } else {
-            Value::String(user)
-        };
-        let (judgement, usage) = self
-            .complete(
-                CallMeta {
-                    episode_id: &request.episode_id,
-                    step: context.step,
-                    prompt: STATUS_V1,
-                },
-                &request.reasoner,
-                system_and_user(&STATUS_V1, content),
-                |content| parse_status(content, &context),
-            )
-            .await?;
-        Ok(StatusAnswer {
-            completed_subtask: judgement.completed_subtask,
-            reason: judgement.reason,
-            status: judgement.status,
-            usage,
-        })
     }
 }
 
@@ -768,17 +496,5 @@ mod tests {
         assert_eq!(cache_key("u", "p", "b"), cache_key("u", "p", "b"));
         assert_ne!(cache_key("u", "p", "b"), cache_key("u", "p", "c"));
         assert_eq!(cache_key("u", "p", "b").len(), 64);
-    }
-
-    #[test]
-    fn frames_encode_as_png() {
-        let frame = crate::detections::tests::sofa_frame(1.0);
-        let png = frame_png(&frame).unwrap();
-        assert_eq!(&png[1..4], b"PNG");
-        assert!(
-            frame_data_url(&frame)
-                .unwrap()
-                .starts_with("data:image/png;base64,iVBOR")
-        );
     }
 }
