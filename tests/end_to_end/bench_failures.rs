@@ -7,10 +7,6 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use async_trait::async_trait;
 use tpmddn_bench::episode::Dataset;
 use tpmddn_bench::record::StopReason;
-use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, StatusAnswer,
-    StatusMllm, StatusRequest,
-};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::{SceneInfo, SessionInfo, SessionSpec, StepOutcome};
 use tpmddn_core::{Action, AgentPose, CoreError, Frame};
@@ -20,6 +16,8 @@ use tpmddn_orchestrator::executor::{EpisodeSelection, RunSpec};
 use tpmddn_orchestrator::runner::Executor;
 use tpmddn_planner::AffordancePlanner;
 use tpmddn_simulator::SimulatorEngine;
+
+use crate::support::NoReasoner;
 
 /// A simulator that refuses every second session (a stand-in for a service that died).
 struct FlakySimulator {
@@ -60,28 +58,6 @@ impl Simulator for FlakySimulator {
     }
     async fn close_session(&self, id: &str) -> Result<(), CoreError> {
         self.inner.close_session(id).await
-    }
-}
-
-/// A reasoner test double that is never meant to be called (the random agent needs none).
-struct NoReasoner;
-
-#[async_trait]
-impl BreakLlm for NoReasoner {
-    async fn decompose(&self, _: BreakRequest) -> Result<Decomposition, CoreError> {
-        Err(CoreError::unavailable("no reasoner in this test"))
-    }
-}
-#[async_trait]
-impl LocateLlm for NoReasoner {
-    async fn locate(&self, _: LocateRequest) -> Result<LocateAnswer, CoreError> {
-        Err(CoreError::unavailable("no reasoner in this test"))
-    }
-}
-#[async_trait]
-impl StatusMllm for NoReasoner {
-    async fn update_status(&self, _: StatusRequest) -> Result<StatusAnswer, CoreError> {
-        Err(CoreError::unavailable("no reasoner in this test"))
     }
 }
 

@@ -6,13 +6,7 @@
 use std::sync::Arc;
 
 use crate::run_double::{TestDoubleExecutor, grpc_client, http, random_run, servers, servers_with};
-use async_trait::async_trait;
 use tpmddn_bench::episode::Dataset;
-use tpmddn_core::CoreError;
-use tpmddn_core::decision::{
-    BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, StatusAnswer,
-    StatusMllm, StatusRequest,
-};
 use tpmddn_orchestrator::api::grpc::request_to_wire;
 use tpmddn_orchestrator::api::model::{
     CustomEpisodeBody, HouseJson, ReasonerBody, SceneSourceBody, SubmitRun, SubtaskGoal,
@@ -21,6 +15,8 @@ use tpmddn_orchestrator::runner::Executor;
 use tpmddn_planner::AffordancePlanner;
 use tpmddn_proto::v1 as pb;
 use tpmddn_simulator::SimulatorEngine;
+
+use crate::support::NoReasoner;
 
 /// Submits `body` over REST; the status and the error body.
 async fn rest_submit(base: &str, body: &SubmitRun) -> (u16, serde_json::Value) {
@@ -353,28 +349,6 @@ async fn ids_page_sizes_tokens_and_picture_sizes_past_their_bounds_are_refused_n
             .await
             .is_ok()
     );
-}
-
-/// A reasoner test double that is never meant to be called (nothing is run here).
-struct NoReasoner;
-
-#[async_trait]
-impl BreakLlm for NoReasoner {
-    async fn decompose(&self, _: BreakRequest) -> Result<Decomposition, CoreError> {
-        Err(CoreError::unavailable("no reasoner in this test"))
-    }
-}
-#[async_trait]
-impl LocateLlm for NoReasoner {
-    async fn locate(&self, _: LocateRequest) -> Result<LocateAnswer, CoreError> {
-        Err(CoreError::unavailable("no reasoner in this test"))
-    }
-}
-#[async_trait]
-impl StatusMllm for NoReasoner {
-    async fn update_status(&self, _: StatusRequest) -> Result<StatusAnswer, CoreError> {
-        Err(CoreError::unavailable("no reasoner in this test"))
-    }
 }
 
 #[tokio::test]

@@ -5,10 +5,15 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use async_trait::async_trait;
 use tpmddn_app::{local_mapper, local_reasoner};
 use tpmddn_bench::Split;
 use tpmddn_bench::episode::Dataset;
-use tpmddn_core::decision::Reasoner;
+use tpmddn_core::CoreError;
+use tpmddn_core::decision::{
+    BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, Reasoner,
+    StatusAnswer, StatusMllm, StatusRequest,
+};
 use tpmddn_core::memory::MemoryBank;
 use tpmddn_core::planning::Planner;
 use tpmddn_core::ports::Simulator;
@@ -159,5 +164,27 @@ pub async fn spawn_stack(bank_url: &str, model_dir: PathBuf) -> Stack {
     Stack {
         services,
         simulator: served_simulator().await,
+    }
+}
+
+/// A reasoner test double for runs that never reach the reasoner: every call is `Unavailable`.
+pub struct NoReasoner;
+
+#[async_trait]
+impl BreakLlm for NoReasoner {
+    async fn decompose(&self, _: BreakRequest) -> Result<Decomposition, CoreError> {
+        Err(CoreError::unavailable("no reasoner in this test"))
+    }
+}
+#[async_trait]
+impl LocateLlm for NoReasoner {
+    async fn locate(&self, _: LocateRequest) -> Result<LocateAnswer, CoreError> {
+        Err(CoreError::unavailable("no reasoner in this test"))
+    }
+}
+#[async_trait]
+impl StatusMllm for NoReasoner {
+    async fn update_status(&self, _: StatusRequest) -> Result<StatusAnswer, CoreError> {
+        Err(CoreError::unavailable("no reasoner in this test"))
     }
 }
