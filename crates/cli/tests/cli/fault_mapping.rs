@@ -14,7 +14,7 @@
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use crate::common::{model_installed, root, run_state, start};
+use crate::common::{first_episode_done, model_installed, root, run_state, start, submit_awm_val};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 
@@ -51,36 +51,11 @@ async fn a_run_survives_the_mapping_service_killed_and_restarted() {
     let mut client = EpisodesClient::connect(format!("http://{addr}"))
         .await
         .expect("client");
-    let run = client
-        .submit_run(pb::SubmitRunRequest {
-            episodes: Some(pb::submit_run_request::Episodes::Dataset(
-                pb::DatasetSelection {
-                    split: "val".into(),
-                    episode_ids: vec![],
-                    limit: episodes,
-                },
-            )),
-            agent: Some(pb::AgentSpec {
-                method: "awm".into(),
-                ..Default::default()
-            }),
-            ..Default::default()
-        })
-        .await
-        .expect("submitted")
-        .into_inner();
+    let run = submit_awm_val(&mut client, episodes, "").await;
 
     // Kill the mapping service once an episode is recorded, and start it again a second later
     // on the same port.
-    let deadline = Instant::now() + Duration::from_secs(300);
-    let before = loop {
-        let r = run_state(&mut client, &run.run_id).await;
-        if r.episodes_done >= 1 {
-            break r;
-        }
-        assert!(Instant::now() < deadline, "no episode ended within 300 s");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    };
+    let before = first_episode_done(&mut client, &run.run_id).await;
     mapping.0.kill().expect("SIGKILL");
     let _ = mapping.0.wait();
     assert!(

@@ -8,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::common::{Server, model_installed, root, run_state};
+use crate::common::{Server, first_episode_done, model_installed, root, run_state, submit_awm_val};
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::episodes_client::EpisodesClient;
 
@@ -42,35 +42,9 @@ async fn a_killed_orchestrator_resumes_its_run_and_loses_nothing() {
 
     let (mut first, addr) = start(&db_url);
     let mut client = EpisodesClient::connect(addr).await.expect("client");
-    let run = client
-        .submit_run(pb::SubmitRunRequest {
-            episodes: Some(pb::submit_run_request::Episodes::Dataset(
-                pb::DatasetSelection {
-                    split: "val".into(),
-                    episode_ids: vec![],
-                    limit: episodes,
-                },
-            )),
-            agent: Some(pb::AgentSpec {
-                method: "awm".into(),
-                ..Default::default()
-            }),
-            request_id: "restart-test".into(),
-            ..Default::default()
-        })
-        .await
-        .expect("submitted")
-        .into_inner();
+    let run = submit_awm_val(&mut client, episodes, "restart-test").await;
     // Kill it as soon as one episode is recorded.
-    let deadline = Instant::now() + Duration::from_secs(300);
-    let before = loop {
-        let r = run_state(&mut client, &run.run_id).await;
-        if r.episodes_done >= 1 {
-            break r;
-        }
-        assert!(Instant::now() < deadline, "no episode ended within 300 s");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    };
+    let before = first_episode_done(&mut client, &run.run_id).await;
     first.0.kill().expect("SIGKILL");
     let _ = first.0.wait();
     assert!(
@@ -122,24 +96,6 @@ async fn a_killed_orchestrator_resumes_its_run_and_loses_nothing() {
         );
     }
     // The same idempotency key names the same run after the restart.
-    let again = client
-        .submit_run(pb::SubmitRunRequest {
-            episodes: Some(pb::submit_run_request::Episodes::Dataset(
-                pb::DatasetSelection {
-                    split: "val".into(),
-                    episode_ids: vec![],
-                    limit: episodes,
-                },
-            )),
-            agent: Some(pb::AgentSpec {
-                method: "awm".into(),
-                ..Default::default()
-            }),
-            request_id: "restart-test".into(),
-            ..Default::default()
-        })
-        .await
-        .expect("resubmitted")
-        .into_inner();
+    let again = submit_awm_val(&mut client, episodes, "restart-test").await;
     assert_eq!(again.run_id, run.run_id);
 }

@@ -81,10 +81,7 @@ pub fn model_installed() -> bool {
 }
 
 /// Run `id` as the episodes API reports it now, with its episode records.
-pub async fn run_state(
-    client: &mut tpmddn_proto::v1::episodes_client::EpisodesClient<tonic::transport::Channel>,
-    id: &str,
-) -> tpmddn_proto::v1::Run {
+pub async fn run_state(client: &mut Episodes, id: &str) -> tpmddn_proto::v1::Run {
     client
         .get_run(tpmddn_proto::v1::GetRunRequest {
             run_id: id.into(),
@@ -93,4 +90,52 @@ pub async fn run_state(
         .await
         .expect("get run")
         .into_inner()
+}
+
+/// The episodes API's client of these tests.
+pub type Episodes = tpmddn_proto::v1::episodes_client::EpisodesClient<tonic::transport::Channel>;
+
+/// Submits a run of AWMSystem on the first `limit` episodes of the val split, with idempotency
+/// key `request_id` (none when empty); the run as accepted.
+pub async fn submit_awm_val(
+    client: &mut Episodes,
+    limit: u32,
+    request_id: &str,
+) -> tpmddn_proto::v1::Run {
+    use tpmddn_proto::v1 as pb;
+    client
+        .submit_run(pb::SubmitRunRequest {
+            episodes: Some(pb::submit_run_request::Episodes::Dataset(
+                pb::DatasetSelection {
+                    split: "val".into(),
+                    episode_ids: vec![],
+                    limit,
+                },
+            )),
+            agent: Some(pb::AgentSpec {
+                method: "awm".into(),
+                ..Default::default()
+            }),
+            request_id: request_id.into(),
+            ..Default::default()
+        })
+        .await
+        .expect("submitted")
+        .into_inner()
+}
+
+/// Waits until run `id` has an episode recorded (at most 300 s) and returns the run then.
+pub async fn first_episode_done(client: &mut Episodes, id: &str) -> tpmddn_proto::v1::Run {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    loop {
+        let r = run_state(client, id).await;
+        if r.episodes_done >= 1 {
+            return r;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no episode ended within 300 s"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
 }
