@@ -37,11 +37,6 @@ pub struct EpisodeLog {
 }
 
 impl EpisodeLog {
-    /// The memory-bank episode id of the current episode.
-    pub fn episode_key(&self) -> &str {
-        &self.episode_key
-    }
-
     /// BreakLLM's subtasks of the current episode.
     pub fn subtasks(&self) -> &[Subtask] {
         &self.subtasks

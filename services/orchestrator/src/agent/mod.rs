@@ -175,11 +175,6 @@ impl TempoAgent {
         }
     }
 
-    /// The settings.
-    pub fn settings(&self) -> &AgentSettings {
-        &self.settings
-    }
-
     fn context(&self, pose: AgentPose, step: u32) -> EpisodeContext {
         EpisodeContext {
             instruction: self.log.instruction.clone(),
