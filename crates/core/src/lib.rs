@@ -9,6 +9,7 @@
 //! in degrees, positive looking down.
 
 pub mod action;
+pub mod arena;
 pub mod body;
 pub mod decision;
 pub mod error;

@@ -12,7 +12,9 @@
 //! | [`MemoryBank`] ([`EpisodeMemory`], [`ObjectMemory`], [`TargetMemory`], [`TrajectoryMemory`], [`ReasonerMemory`]) | an episode's state, shared by the services | [`crate::memory`] |
 //! | [`RunStore`] | the episodes API's runs | [`crate::runs`] |
 //! | [`SubmissionStore`] | the leaderboard's submissions | [`crate::leaderboard`] |
+//! | [`ParticipantStore`], [`EvaluationStore`] | participants and their tokens; the Arena's evaluations | [`crate::arena`] |
 
+pub use crate::arena::{EvaluationStore, ParticipantStore};
 pub use crate::decision::{
     BreakLlm, CallLog, EpisodeContextSource, LocateLlm, Reasoner, ResponseCache, StatusMllm,
 };
