@@ -41,6 +41,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         .btree_map(".")
         // A frame's pixel buffers decode as views into the received message (no copy).
         .bytes(".tpmddn.v1.Frame")
+        .bytes(".tpmddn.v1.View")
         .emit_rerun_if_changed(false)
         .compile_fds(fds)?;
     Ok(())

@@ -88,6 +88,7 @@ fn stop_reason_to_wire(s: StopReason) -> pb::StopReason {
         StopReason::MaxSteps => pb::StopReason::MaxSteps,
         StopReason::GaveUp => pb::StopReason::GaveUp,
         StopReason::Error => pb::StopReason::Error,
+        StopReason::TimedOut => pb::StopReason::TimedOut,
     }
 }
 

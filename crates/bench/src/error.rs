@@ -46,6 +46,16 @@ pub enum BenchError {
         /// What went wrong.
         message: String,
     },
+    /// The agent did not answer in time (an outside agent past its step deadline, or gone
+    /// past its grace period): the episode ends scored as it stands, as
+    /// [`crate::record::StopReason::TimedOut`].
+    #[error("episode {episode}: the agent did not answer in time: {message}")]
+    AgentTimedOut {
+        /// The episode id.
+        episode: String,
+        /// What was waited for, and how long.
+        message: String,
+    },
     /// An episode cannot be run or scored (its house does not match the dataset...).
     #[error("episode {episode}: {message}")]
     Episode {
@@ -63,6 +73,7 @@ impl BenchError {
         match self {
             BenchError::Simulator(e) => e.kind,
             BenchError::Settings(_) => tpmddn_core::ErrorKind::InvalidArgument,
+            BenchError::AgentTimedOut { .. } => tpmddn_core::ErrorKind::DeadlineExceeded,
             _ => tpmddn_core::ErrorKind::Internal,
         }
     }

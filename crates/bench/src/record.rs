@@ -23,6 +23,9 @@ pub enum StopReason {
     GaveUp,
     /// An error ended it (`EpisodeRecord::error`).
     Error,
+    /// The agent did not answer within its deadline (an outside agent in the Arena); scored
+    /// as it stood, like any other ending.
+    TimedOut,
 }
 
 /// The score of one subtask of an episode.

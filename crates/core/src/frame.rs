@@ -78,6 +78,17 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// This frame seen from a frame whose origin is the world's floor point (x, z) =
+    /// `origin_xz`, axes unchanged (a translation along the floor): `world_from_camera` and
+    /// `agent_pose` are moved by −`origin_xz`; the images are untouched.
+    pub fn relative_to(mut self, origin_xz: [f64; 2]) -> Frame {
+        let t = &mut self.world_from_camera.translation.vector;
+        t.x -= origin_xz[0];
+        t.z -= origin_xz[1];
+        self.agent_pose = self.agent_pose.relative_to(origin_xz);
+        self
+    }
+
     /// Checks the buffer sizes against the shape and the depth values (finite, non-negative);
     /// the error names the first thing wrong.
     pub fn validate(&self) -> Result<(), CoreError> {

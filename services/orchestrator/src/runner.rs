@@ -25,6 +25,7 @@ use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
 use tpmddn_core::scene::SceneSource;
 use tpmddn_core::{Action, AgentPose, CoreError};
+use tpmddn_core::memory::TargetMemoryEntry;
 
 use crate::agent::{AgentSettings, Services, TempoStats, Variant, method_agent};
 use crate::executor::{
@@ -375,7 +376,7 @@ impl Executor {
                     .run_episode(&mut agent, episode, repeat)
                     .await
                     .map_err(bench_error)?;
-                let steps = agent.steps;
+                let steps = world_steps(&agent.steps, [episode.start_pose.x, episode.start_pose.z]);
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
@@ -400,13 +401,25 @@ impl Executor {
                     .map_err(bench_error)?;
                 record.agent = spec.method.name().to_string();
                 let log = agent.log();
+                // The agent senses poses relative to the start; the API shows the world's.
+                let origin = [episode.start_pose.x, episode.start_pose.z];
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
                         subtasks: log.subtasks().to_vec(),
-                        steps: log.steps().to_vec(),
+                        steps: world_steps(log.steps(), origin),
                         status_events: log.judgements().to_vec(),
-                        targets: log.targets().to_vec(),
+                        targets: log
+                            .targets()
+                            .iter()
+                            .map(|t| TargetMemoryEntry {
+                                position_xz: [
+                                    t.position_xz[0] + origin[0],
+                                    t.position_xz[1] + origin[1],
+                                ],
+                                ..t.clone()
+                            })
+                            .collect(),
                         usage: log.usage().clone(),
                         slow_tempo_s: log.stats().slow_s,
                         fast_tempo_s: log.stats().fast_s,
@@ -416,6 +429,18 @@ impl Executor {
             }
         }
     }
+}
+
+/// `steps` as sensed (poses relative to the start, whose world floor point is `origin_xz`), in
+/// the world frame.
+fn world_steps(steps: &[StepRecord], origin_xz: [f64; 2]) -> Vec<StepRecord> {
+    steps
+        .iter()
+        .map(|s| StepRecord {
+            pose: s.pose.from_relative(origin_xz),
+            ..*s
+        })
+        .collect()
 }
 
 /// Wraps a reference agent to keep its trajectory (every action with its feedback and pose).

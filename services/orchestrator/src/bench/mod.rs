@@ -90,7 +90,7 @@ impl Endings {
                 StopReason::AllDone => e.all_done += 1,
                 StopReason::MaxSteps => e.step_limit += 1,
                 StopReason::GaveUp => e.stopped_on_its_own += 1,
-                StopReason::Error => {}
+                StopReason::Error | StopReason::TimedOut => {}
             }
         }
         e
