@@ -4,10 +4,12 @@
 //! [`SqlMemoryBank`] implements every memory-bank port of [`tpmddn_core::memory`] and the run
 //! store of the episodes API ([`tpmddn_core::runs::RunStore`], tables `runs` and
 //! `run_episodes`) and the leaderboard's submission store
-//! ([`tpmddn_core::leaderboard::SubmissionStore`], table `submissions`). Both
-//! backends run through sqlx's runtime-generic `Any` driver with the same SQL text (`$n`
-//! placeholders, `ON CONFLICT`, `RETURNING` are common to both); only the schema differs per
-//! dialect ([`migrations`]). Migrations are embedded and applied on open.
+//! ([`tpmddn_core::leaderboard::SubmissionStore`], table `submissions`) and the Arena's
+//! participant and evaluation stores ([`tpmddn_core::arena::ParticipantStore`], table
+//! `participants`; [`tpmddn_core::arena::EvaluationStore`], tables `arena_evaluations` and
+//! `arena_episodes`). Both backends run through sqlx's runtime-generic `Any` driver with the
+//! same SQL text (`$n` placeholders, `ON CONFLICT`, `RETURNING` are common to both); only the
+//! schema differs per dialect ([`migrations`]). Migrations are embedded and applied on open.
 //!
 //! Guarantees: every update is one transaction (a crash mid-update leaves the bank as it was
 //! before it); every write transaction starts by writing the episode row, so on SQLite it takes
@@ -18,6 +20,7 @@
 
 #![warn(missing_docs)]
 
+mod arena;
 mod bank;
 mod episodes;
 mod error;

@@ -55,6 +55,11 @@ pub const SQLITE: &[Embedded] = &[
         "bank identity",
         include_str!("../../../migrations/sqlite/0006_bank_identity.sql"),
     ),
+    (
+        7,
+        "arena",
+        include_str!("../../../migrations/sqlite/0007_arena.sql"),
+    ),
 ];
 
 /// Postgres migrations, by version.
@@ -88,6 +93,11 @@ pub const POSTGRES: &[Embedded] = &[
         6,
         "bank identity",
         include_str!("../../../migrations/postgres/0006_bank_identity.sql"),
+    ),
+    (
+        7,
+        "arena",
+        include_str!("../../../migrations/postgres/0007_arena.sql"),
     ),
 ];
 
