@@ -1,7 +1,9 @@
-//! The memory bank every stateful service works on, and what a service tells callers of it.
+//! The memory bank every stateful service works on, what a service tells callers of it, and
+//! the Arena's stores in it (participants and their token hashes, evaluations).
 
 use std::sync::Arc;
 
+use tpmddn_core::arena::{EvaluationStore, ParticipantStore};
 use tpmddn_memory::{Dialect, SqlMemoryBank, redact_url};
 use tpmddn_proto::bank::BankIdentity;
 
@@ -17,6 +19,21 @@ pub async fn open_bank(url: &str) -> Result<Arc<SqlMemoryBank>, AppError> {
             source,
         })?;
     Ok(Arc::new(bank))
+}
+
+/// Opens (and migrates) the memory bank at `url`, as [`open_bank`] does, as the participant
+/// store (`tpmddn participants`; the Arena and the leaderboard read the same table). A service
+/// that needs both Arena stores opens the bank once with [`open_bank`]: it implements both.
+pub async fn open_participants(url: &str) -> Result<Arc<dyn ParticipantStore>, AppError> {
+    let bank: Arc<dyn ParticipantStore> = open_bank(url).await?;
+    Ok(bank)
+}
+
+/// Opens (and migrates) the memory bank at `url`, as [`open_bank`] does, as the Arena's
+/// evaluation store.
+pub async fn open_evaluations(url: &str) -> Result<Arc<dyn EvaluationStore>, AppError> {
+    let bank: Arc<dyn EvaluationStore> = open_bank(url).await?;
+    Ok(bank)
 }
 
 /// What a service tells callers of its memory bank (`tpmddn.v1.MemoryBankInfo`), so that a

@@ -14,7 +14,8 @@
 //! * [`mapping`]: MASMap in process with its detectors.
 //! * [`decision`]: the decision modules in process: the embedded reasoner, an
 //!   OpenAI-compatible endpoint, the diagnostic `oracle-types` backend.
-//! * [`bank`]: opening the memory bank, and the identity a service tells its callers.
+//! * [`bank`]: opening the memory bank (and the Arena's participant and evaluation stores in
+//!   it), and the identity a service tells its callers.
 //! * [`error`]: [`AppError`], why the application could not be wired.
 
 #![warn(missing_docs)]
@@ -26,7 +27,7 @@ pub mod mapping;
 pub mod ports;
 pub mod serve;
 
-pub use bank::open_bank;
+pub use bank::{open_bank, open_evaluations, open_participants};
 pub use decision::{
     ORACLE_TYPES_BACKEND, ReasonerSettings, dataset_type_oracle, decision_service, local_reasoner,
     local_reasoner_backends,
