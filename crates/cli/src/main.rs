@@ -9,6 +9,7 @@ mod eval_cmd;
 mod health_cmd;
 mod leaderboard_cmd;
 mod map_cmd;
+mod participants_cmd;
 mod plan_cmd;
 mod reason_cmd;
 mod scene_cmd;
@@ -62,6 +63,9 @@ enum Command {
     /// The leaderboard's client: make a submission from a bench run, submit it, show a split.
     #[command(subcommand)]
     Leaderboard(leaderboard_cmd::LeaderboardCommand),
+    /// The Arena's participants: add one (prints its token once), revoke one, list them.
+    #[command(subcommand)]
+    Participants(participants_cmd::ParticipantsCommand),
     /// Model files: install the embedded reasoner's all-MiniLM-L6-v2.
     #[command(subcommand)]
     Models(reason_cmd::ModelsCommand),
@@ -88,6 +92,7 @@ fn main() -> std::process::ExitCode {
         Command::Reason(c) => reason_cmd::run(c),
         Command::Models(c) => reason_cmd::run_models(c),
         Command::Leaderboard(c) => leaderboard_cmd::run(c),
+        Command::Participants(c) => participants_cmd::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

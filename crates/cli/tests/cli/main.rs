@@ -10,5 +10,6 @@ mod deploy_files;
 mod eval_cli;
 mod fault_mapping;
 mod orchestrator_restart;
+mod participants;
 mod serve_shutdown;
 mod simulator_grpc;
