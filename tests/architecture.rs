@@ -28,6 +28,10 @@ const ALLOWED: &[(&str, Option<&[&str]>)] = &[
         "tpmddn-leaderboard",
         Some(&["tpmddn-core", "tpmddn-bench", "tpmddn-proto", "tpmddn-api"]),
     ),
+    (
+        "tpmddn-arena",
+        Some(&["tpmddn-core", "tpmddn-bench", "tpmddn-proto", "tpmddn-api"]),
+    ),
     ("tpmddn-app", None),
     ("tpmddn-cli", None),
     ("tpmddn-tests", None),
