@@ -73,9 +73,10 @@ def test_observations_have_the_sensor_shapes(live_arena):
         assert obs.segmentation.shape == (s.height, s.width) and obs.segmentation.dtype == np.uint32
         ids = set(np.unique(obs.segmentation).tolist()) - {0}
         assert ids and ids <= set(obs.instance_types)
-    assert tuple(obs.pose) == (0.0, 0.0, 0.0, obs.pose.horizon_deg)  # relative to the start
+    assert (obs.pose.x, obs.pose.z) == (0.0, 0.0)  # the position is relative to the start; the yaw is a compass heading
     assert obs.instruction and obs.step == 0
-    assert seen[1].step == 1 and seen[1].pose.yaw_deg == pytest.approx(s.rotate_step_deg)
+    turned = (seen[1].pose.yaw_deg - obs.pose.yaw_deg) % 360.0
+    assert seen[1].step == 1 and min(turned, 360.0 - turned) == pytest.approx(s.rotate_step_deg)
 
 
 def test_look_around_when_offered(live_arena):

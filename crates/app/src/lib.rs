@@ -20,6 +20,7 @@
 
 #![warn(missing_docs)]
 
+pub mod arena;
 pub mod bank;
 pub mod decision;
 pub mod error;

@@ -128,6 +128,11 @@ pub enum ServeCommand {
     /// them in the simulator (in process, or the one given by URL); unfinished ones are scored
     /// again after a restart.
     Leaderboard(LeaderboardArgs),
+    /// The Arena: `tpmddn.v1.Arena` over gRPC, where outside agents are evaluated live on what
+    /// a robot sees (frames, pose relative to the start, each action's feedback), every call
+    /// authenticated by a participant's token (`tpmddn participants add`), every evaluation's
+    /// episodes stored with their actions.
+    Arena(ArenaArgs),
 }
 
 /// `serve simulator` arguments.
@@ -307,6 +312,54 @@ async fn serve_leaderboard(args: LeaderboardArgs, ctx: &Serving) -> anyhow::Resu
     .await;
     leaderboard.service.shutdown().await;
     result
+}
+
+/// `serve arena` arguments.
+#[derive(Debug, Args)]
+pub struct ArenaArgs {
+    /// gRPC address to listen on (`host:port`; port 0 picks a free one, printed on stdout as
+    /// `arena listening on ADDR`).
+    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50057")]
+    listen: String,
+    /// The simulator service episodes are played in (`http://host:port`, its trusted
+    /// listener); unset: a simulator in process.
+    #[arg(long, env = "TPMDDN_SIMULATOR_URL")]
+    simulator: Option<String>,
+    #[command(flatten)]
+    bank: BankArgs,
+    /// The dataset folder: each `*.jsonl` split in it is a phase of its name.
+    #[arg(long, env = "TPMDDN_DATASET_DIR", default_value = "data/tpmddn-v1")]
+    data: std::path::PathBuf,
+    /// Time an agent has to answer an observation (`10s`, `500ms`); past it the episode ends
+    /// timed out.
+    #[arg(long, default_value = "10s", value_parser = crate::serve_cmd::parse_duration)]
+    step_deadline: std::time::Duration,
+    /// Time a dropped stream has to come back (`5m`); past it the evaluation's remaining
+    /// episodes score as failures.
+    #[arg(long, default_value = "5m", value_parser = crate::serve_cmd::parse_duration)]
+    resume_grace: std::time::Duration,
+    #[command(flatten)]
+    metrics: MetricsArgs,
+}
+
+async fn serve_arena(args: ArenaArgs, ctx: &Serving) -> anyhow::Result<()> {
+    let arena = tpmddn_app::arena::arena(tpmddn_app::arena::ArenaSettings {
+        database_url: args.bank.database_url,
+        data: args.data,
+        simulator: Port::remote_or(args.simulator, ()),
+        step_deadline: args.step_deadline,
+        resume_grace: args.resume_grace,
+    })
+    .await?;
+    serve(
+        "arena",
+        &args.listen,
+        &args.metrics,
+        arena.grpc,
+        &ctx.api_settings,
+        &ctx.shutdown,
+    )
+    .await
 }
 
 /// `serve orchestrator` arguments.
@@ -515,6 +568,7 @@ pub fn run(cli: ServeCli) -> anyhow::Result<()> {
             }
             ServeCommand::Orchestrator(args) => serve_orchestrator(args, &ctx).await,
             ServeCommand::Leaderboard(args) => serve_leaderboard(args, &ctx).await,
+            ServeCommand::Arena(args) => serve_arena(args, &ctx).await,
             ServeCommand::Decision(args) => {
                 // Installing the model (when missing) and loading it take a while: both run
                 // off the runtime.

@@ -244,7 +244,9 @@ pub async fn play(
             }
             Some(arena_message::Message::Observation(o)) => {
                 let frame = frame_of(
-                    o.view.as_ref().ok_or_else(|| CoreError::internal("observation without a view"))?,
+                    o.view
+                        .as_ref()
+                        .ok_or_else(|| CoreError::internal("observation without a view"))?,
                     &sensors_spec,
                     "observation.view",
                 )?;
@@ -258,7 +260,9 @@ pub async fn play(
                     let b = begin
                         .as_ref()
                         .filter(|b| b.episode_id == o.episode_id)
-                        .ok_or_else(|| CoreError::internal("an observation before its episode began"))?;
+                        .ok_or_else(|| {
+                            CoreError::internal("an observation before its episode began")
+                        })?;
                     let ep = episode.insert(blind_episode(b, &evaluation.split, pose));
                     let task = AgentTask {
                         episode: ep,
@@ -279,9 +283,9 @@ pub async fn play(
                         steps_taken: o.step,
                     });
                 }
-                let s = sensors
-                    .as_mut()
-                    .ok_or_else(|| CoreError::internal("an observation before its episode began"))?;
+                let s = sensors.as_mut().ok_or_else(|| {
+                    CoreError::internal("an observation before its episode began")
+                })?;
                 let decision = agent.act(s).await.map_err(agent_error)?;
                 let answer = match decision {
                     Some(d) => pb::AgentAction {
@@ -312,9 +316,9 @@ pub async fn play(
                 sensors = None;
             }
             Some(arena_message::Message::EvaluationEnd(end)) => {
-                let evaluation = end
-                    .evaluation
-                    .ok_or_else(|| CoreError::internal("an evaluation end without its evaluation"))?;
+                let evaluation = end.evaluation.ok_or_else(|| {
+                    CoreError::internal("an evaluation end without its evaluation")
+                })?;
                 return Ok(Played {
                     evaluation,
                     records,

@@ -140,7 +140,23 @@ impl Arena for ArenaGrpc {
             }
             link.detach(&out);
         });
-        Ok(Response::new(Box::pin(ReceiverStream::new(rx)) as ArenaStream))
+        Ok(Response::new(
+            Box::pin(ReceiverStream::new(rx)) as ArenaStream
+        ))
+    }
+
+    async fn cancel_evaluation(
+        &self,
+        request: Request<pb::CancelEvaluationRequest>,
+    ) -> Result<Response<pb::Evaluation>, Status> {
+        let participant = self.participant(&request).await?;
+        let id = request.into_inner().evaluation_id;
+        let evaluation = self
+            .service
+            .cancel(&participant, &id)
+            .await
+            .map_err(status)?;
+        Ok(Response::new(evaluation))
     }
 
     async fn get_evaluation(

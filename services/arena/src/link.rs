@@ -94,9 +94,14 @@ impl Link {
         self.grace
     }
 
-    /// Gives up on the agent: it stayed away past the grace period.
+    /// Gives up on the agent (it stayed away past the grace period, or cancelled): whoever
+    /// waits for it stops waiting, and the attached stream ends.
     pub fn abandon(&self) {
         self.abandoned.store(true, Ordering::SeqCst);
+        self.attached.send_modify(|a| {
+            a.out = None;
+            a.generation += 1;
+        });
     }
 
     /// Whether the agent stayed away past the grace period.
@@ -186,7 +191,7 @@ impl Link {
                     }
                 }
                 () = tokio::time::sleep_until(until) => {
-                    self.abandoned.store(true, Ordering::SeqCst);
+                    self.abandon();
                     return Err(Abandoned);
                 }
             }

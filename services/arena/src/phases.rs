@@ -120,9 +120,17 @@ mod tests {
         assert_eq!(phases.resolve("test", "").unwrap().split, "test");
         assert_eq!(phases.resolve("test", "test").unwrap().name, "test");
         let e = phases.resolve("", "nope").unwrap_err();
-        assert!(e.message.starts_with("split: unknown split"), "{}", e.message);
+        assert!(
+            e.message.starts_with("split: unknown split"),
+            "{}",
+            e.message
+        );
         let e = phases.resolve("hidden", "").unwrap_err();
-        assert!(e.message.starts_with("phase: unknown phase"), "{}", e.message);
+        assert!(
+            e.message.starts_with("phase: unknown phase"),
+            "{}",
+            e.message
+        );
         let e = phases.resolve("test", "val").unwrap_err();
         assert!(e.message.starts_with("split:"), "{}", e.message);
         assert!(phases.resolve("", "").is_err());

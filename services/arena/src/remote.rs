@@ -75,7 +75,11 @@ impl RemoteAgent {
             if let Some((begin, on)) = self.begin.clone() {
                 let now = self.link.generation();
                 if on != Some(now) {
-                    let got = self.link.send(begin).await.map_err(|Abandoned| self.gone())?;
+                    let got = self
+                        .link
+                        .send(begin)
+                        .await
+                        .map_err(|Abandoned| self.gone())?;
                     if let Some(b) = self.begin.as_mut() {
                         b.1 = Some(got);
                     }
@@ -117,7 +121,10 @@ impl RemoteAgent {
             }
             let attached = changes.borrow_and_update().clone();
             let Some(answers) = self.answers.as_mut() else {
-                return Err(BenchError::episode(&self.episode_id, "the episode has not begun"));
+                return Err(BenchError::episode(
+                    &self.episode_id,
+                    "the episode has not begun",
+                ));
             };
             if attached.out.is_none() {
                 // Away: wait for the agent to come back (the link abandons past the grace).
@@ -202,7 +209,11 @@ impl Agent for RemoteAgent {
             message: Some(Message::Begin(begin)),
         };
         self.begin = Some((begin.clone(), None));
-        let got = self.link.send(begin).await.map_err(|Abandoned| self.gone())?;
+        let got = self
+            .link
+            .send(begin)
+            .await
+            .map_err(|Abandoned| self.gone())?;
         self.begin = self.begin.take().map(|(b, _)| (b, Some(got)));
         Ok(())
     }

@@ -247,7 +247,7 @@ impl ArenaService {
         participant: &str,
         evaluation_id: &str,
     ) -> Result<Arc<Link>, CoreError> {
-        check_len("attach.evaluation_id", evaluation_id, MAX_ID_BYTES)?;
+        check_len("evaluation_id", evaluation_id, MAX_ID_BYTES)?;
         let running = lock(&self.inner.running).get(evaluation_id).cloned();
         if let Some(r) = running.filter(|r| r.row.participant == participant) {
             return Ok(r.link.clone());
@@ -255,10 +255,22 @@ impl ArenaService {
         match self.inner.store.evaluation(evaluation_id).await? {
             Some(row) if row.participant == participant => Err(CoreError::new(
                 ErrorKind::FailedPrecondition,
-                format!("attach.evaluation_id: evaluation {evaluation_id} has ended"),
+                format!("evaluation_id: evaluation {evaluation_id} has ended"),
             )),
             _ => Err(not_found(evaluation_id)),
         }
+    }
+
+    /// Cancels `participant`'s running evaluation `evaluation_id`: its remaining episodes end
+    /// as timed out. Errors as [`ArenaService::link`].
+    pub async fn cancel(
+        &self,
+        participant: &str,
+        evaluation_id: &str,
+    ) -> Result<pb::Evaluation, CoreError> {
+        let link = self.link(participant, evaluation_id).await?;
+        link.abandon();
+        self.get(participant, evaluation_id).await
     }
 
     /// `participant`'s evaluation `evaluation_id`; `NotFound` for an unknown one or another
@@ -280,15 +292,22 @@ impl ArenaService {
             .await?
             .filter(|row| row.participant == participant)
             .ok_or_else(|| not_found(evaluation_id))?;
-        let metrics = match &row.metrics_json {
-            Some(json) => Some(serde_json::from_str::<MetricsView>(json).map_err(|e| {
-                CoreError::internal(format!("stored metrics cannot be read: {e}"))
-            })?),
-            None => None,
-        };
+        let metrics =
+            match &row.metrics_json {
+                Some(json) => Some(serde_json::from_str::<MetricsView>(json).map_err(|e| {
+                    CoreError::internal(format!("stored metrics cannot be read: {e}"))
+                })?),
+                None => None,
+            };
         let phase = self.inner.phases.resolve(&row.phase, "").ok();
-        let sensors = phase.map(|p| sensor_spec(&self.inner.evaluator.settings().agent, &p.switches));
-        let done = self.inner.store.evaluation_episodes(evaluation_id).await?.len() as u32;
+        let sensors =
+            phase.map(|p| sensor_spec(&self.inner.evaluator.settings().agent, &p.switches));
+        let done = self
+            .inner
+            .store
+            .evaluation_episodes(evaluation_id)
+            .await?
+            .len() as u32;
         Ok(pb::Evaluation {
             evaluation_id: row.evaluation_id.clone(),
             participant: row.participant.clone(),
@@ -386,7 +405,10 @@ async fn play(inner: Arc<Inner>, running: Arc<Running>, episodes: Vec<Episode>, 
         evaluation: Some(evaluation_view(&running, Some(&metrics))),
     });
     if !running.link.is_abandoned() {
-        let _ = running.link.send(pb::ArenaMessage { message: Some(end) }).await;
+        let _ = running
+            .link
+            .send(pb::ArenaMessage { message: Some(end) })
+            .await;
     }
     running.link.close();
     lock(&inner.running).remove(&id);
@@ -442,10 +464,15 @@ async fn play_episode(
     running.link.done.fetch_add(1, Ordering::SeqCst);
     let end = Message::End(pb::EpisodeEnd {
         episode_id: episode.episode_id.clone(),
-        record: Some(record_to_wire(&EpisodeRecordView::without_cost(record.clone()))),
+        record: Some(record_to_wire(&EpisodeRecordView::without_cost(
+            record.clone(),
+        ))),
     });
     if !running.link.is_abandoned() {
-        let _ = running.link.send(pb::ArenaMessage { message: Some(end) }).await;
+        let _ = running
+            .link
+            .send(pb::ArenaMessage { message: Some(end) })
+            .await;
     }
     record
 }

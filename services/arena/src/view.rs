@@ -66,7 +66,11 @@ pub fn view_of(frame: &Frame, semantic: bool) -> pb::View {
 /// The frame of a view received under `sensors` (its images' shape and intrinsics): the frame
 /// is in the start frame, as the view. A view without segmentation gives an all-zero instance
 /// buffer. A buffer of the wrong length is `InvalidArgument` naming `field`.
-pub fn frame_of(view: &pb::View, sensors: &pb::SensorSpec, field: &str) -> Result<Frame, CoreError> {
+pub fn frame_of(
+    view: &pb::View,
+    sensors: &pb::SensorSpec,
+    field: &str,
+) -> Result<Frame, CoreError> {
     let (width, height) = (sensors.width, sensors.height);
     let pixels = width as usize * height as usize;
     let check = |name: &str, got: usize, want: usize| {

@@ -291,6 +291,16 @@ class ArenaClient:
         )
         return Evaluation.from_proto(ev)
 
+    def cancel(self, evaluation_id: str) -> Evaluation:
+        """Ends a running evaluation now: the episode being played and those not played yet
+        score as failures (timed out), and the evaluation is scored."""
+        ev = self.stub.CancelEvaluation(
+            arena_pb2.CancelEvaluationRequest(evaluation_id=evaluation_id),
+            metadata=self.metadata,
+            timeout=self.timeout,
+        )
+        return Evaluation.from_proto(ev)
+
     def open_stream(self, evaluation_id: str) -> PlayStream:
         """Opens `Play` and attaches it to `evaluation_id` (the first message)."""
         return PlayStream(self.stub, evaluation_id, self.metadata)

@@ -173,6 +173,13 @@ class ArenaEnv(gym.Env):
         if self._stream is not None:
             self._stream.close()
             self._stream = None
+            # An episode left unfinished: end its evaluation rather than leave it waiting.
+            ev = getattr(self, "_evaluation", None)
+            if ev is not None and not self._done:
+                try:
+                    self.client.cancel(ev.evaluation_id)
+                except grpc.RpcError:
+                    pass  # it ended on its own meanwhile
 
     def _recv(self) -> Any:
         assert self._stream is not None

@@ -20,28 +20,46 @@ const LONG: Duration = Duration::from_secs(60);
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_agent_played_through_the_arena_scores_exactly_as_the_evaluator_scores_it() {
     let mut served = serve(2, LONG, LONG).await;
-    let ids: Vec<&str> = served.split.episodes.iter().map(|e| e.episode_id.as_str()).collect();
+    let ids: Vec<&str> = served
+        .split
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect();
     let evaluation = start(&mut served.client, &ids, 1).await;
     assert_eq!(evaluation.state, pb::EvaluationState::Running as i32);
     let sensors = evaluation.sensors.clone().unwrap();
     assert!(sensors.semantic && sensors.panorama_views == 12 && sensors.width == 300);
     let mut through_arena = RandomAgent::new(7);
     let mut seen = Vec::new();
-    let played = play(&mut served.client, TOKEN, &evaluation, &mut through_arena, &mut |r| {
-        seen.push(r.episode_id.clone())
-    })
+    let played = play(
+        &mut served.client,
+        TOKEN,
+        &evaluation,
+        &mut through_arena,
+        &mut |r| seen.push(r.episode_id.clone()),
+    )
     .await
     .unwrap();
     assert_eq!(seen, ids);
     assert_eq!(played.evaluation.state, pb::EvaluationState::Done as i32);
 
-    let evaluator =
-        Evaluator::new(served.engine.clone(), served.engine.clone(), EvalSettings::default())
-            .unwrap();
+    let evaluator = Evaluator::new(
+        served.engine.clone(),
+        served.engine.clone(),
+        EvalSettings::default(),
+    )
+    .unwrap();
     let direct = evaluator
-        .run(&mut RandomAgent::new(7), &served.split.episodes, 0, &mut |_| {})
+        .run(
+            &mut RandomAgent::new(7),
+            &served.split.episodes,
+            0,
+            &mut |_| {},
+        )
         .await;
-    let stored: Vec<EpisodeRecord> = served.stores.episodes.lock().unwrap()[&evaluation.evaluation_id]
+    let stored: Vec<EpisodeRecord> = served.stores.episodes.lock().unwrap()
+        [&evaluation.evaluation_id]
         .iter()
         .map(|e| serde_json::from_str(&e.record_json).unwrap())
         .collect();
@@ -50,21 +68,47 @@ async fn an_agent_played_through_the_arena_scores_exactly_as_the_evaluator_score
         assert!(!arena.actions.is_empty());
         assert_eq!(arena.actions, direct.actions, "{}", direct.episode_id);
         assert_eq!(
-            (arena.steps, arena.success, arena.isr, arena.ispl, arena.stop_reason),
-            (direct.steps, direct.success, direct.isr, direct.ispl, direct.stop_reason),
+            (
+                arena.steps,
+                arena.success,
+                arena.isr,
+                arena.ispl,
+                arena.stop_reason
+            ),
+            (
+                direct.steps,
+                direct.success,
+                direct.isr,
+                direct.ispl,
+                direct.stop_reason
+            ),
         );
         assert_eq!(arena.subtasks, direct.subtasks);
     }
     for (wire, direct) in played.records.iter().zip(&direct.records) {
-        assert_eq!((wire.steps, wire.isr, wire.success), (direct.steps, direct.isr, direct.success));
+        assert_eq!(
+            (wire.steps, wire.isr, wire.success),
+            (direct.steps, direct.isr, direct.success)
+        );
     }
     let metrics = played.evaluation.metrics.unwrap();
     assert_eq!(metrics.episodes, 2);
-    assert_eq!((metrics.sr, metrics.isr, metrics.ispl), (direct.metrics.sr, direct.metrics.isr, direct.metrics.ispl));
+    assert_eq!(
+        (metrics.sr, metrics.isr, metrics.ispl),
+        (direct.metrics.sr, direct.metrics.isr, direct.metrics.ispl)
+    );
     // The stored evaluation answers GetEvaluation once it ended.
     let got = served
         .client
-        .get_evaluation(authorized(pb::GetEvaluationRequest { evaluation_id: evaluation.evaluation_id.clone() }, TOKEN).unwrap())
+        .get_evaluation(
+            authorized(
+                pb::GetEvaluationRequest {
+                    evaluation_id: evaluation.evaluation_id.clone(),
+                },
+                TOKEN,
+            )
+            .unwrap(),
+        )
         .await
         .unwrap()
         .into_inner();
@@ -84,18 +128,31 @@ async fn until_end(stream: &mut crate::support::RawStream) -> pb::EpisodeRecord 
 }
 
 /// Reads the next episode's begin and first observation.
-async fn begin_and_observation(stream: &mut crate::support::RawStream) -> (pb::EpisodeBegin, pb::Observation) {
-    let Some(In::Begin(b)) = stream.next().await.unwrap() else { panic!("expected a begin") };
-    let Some(In::Observation(o)) = stream.next().await.unwrap() else { panic!("expected an observation") };
+async fn begin_and_observation(
+    stream: &mut crate::support::RawStream,
+) -> (pb::EpisodeBegin, pb::Observation) {
+    let Some(In::Begin(b)) = stream.next().await.unwrap() else {
+        panic!("expected a begin")
+    };
+    let Some(In::Observation(o)) = stream.next().await.unwrap() else {
+        panic!("expected an observation")
+    };
     (b, o)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_agent_past_the_step_deadline_loses_that_episode_and_the_evaluation_goes_on() {
     let mut served = serve(2, Duration::from_millis(400), LONG).await;
-    let ids: Vec<&str> = served.split.episodes.iter().map(|e| e.episode_id.as_str()).collect();
+    let ids: Vec<&str> = served
+        .split
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect();
     let evaluation = start(&mut served.client, &ids, 1).await;
-    let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN).await.unwrap();
+    let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
+        .await
+        .unwrap();
     let (b, o) = begin_and_observation(&mut stream).await;
     assert_eq!((b.episode_id.as_str(), o.step), (ids[0], 0));
     // No ground truth: the view is the camera's, the pose relative to the start.
@@ -108,12 +165,25 @@ async fn an_agent_past_the_step_deadline_loses_that_episode_and_the_evaluation_g
     assert_eq!(record.stop_reason, pb::StopReason::TimedOut as i32);
     let (b, o) = begin_and_observation(&mut stream).await;
     assert_eq!(b.episode_id, ids[1]);
-    stream.act(&b.episode_id, o.step, action_to_wire(tpmddn_core::Action::MoveAhead), true).await;
+    stream
+        .act(
+            &b.episode_id,
+            o.step,
+            action_to_wire(tpmddn_core::Action::MoveAhead),
+            true,
+        )
+        .await;
     let record = until_end(&mut stream).await;
     assert_eq!(record.stop_reason, pb::StopReason::GaveUp as i32);
-    let Some(In::EvaluationEnd(end)) = stream.next().await.unwrap() else { panic!("expected the end") };
+    let Some(In::EvaluationEnd(end)) = stream.next().await.unwrap() else {
+        panic!("expected the end")
+    };
     let metrics = end.evaluation.unwrap().metrics.unwrap();
-    assert_eq!((metrics.episodes, metrics.sr), (2, 0.0), "a timed-out episode is scored, as a failure");
+    assert_eq!(
+        (metrics.episodes, metrics.sr),
+        (2, 0.0),
+        "a timed-out episode is scored, as a failure"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -121,43 +191,82 @@ async fn a_dropped_stream_resumes_at_the_episode_and_step_where_it_stopped() {
     let mut served = serve(1, LONG, LONG).await;
     let id = served.split.episodes[0].episode_id.clone();
     let evaluation = start(&mut served.client, &[&id], 1).await;
-    let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN).await.unwrap();
+    let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
+        .await
+        .unwrap();
     let (_, o) = begin_and_observation(&mut stream).await;
-    stream.act(&id, o.step, action_to_wire(tpmddn_core::Action::RotateRight), false).await;
-    let Some(In::Observation(o1)) = stream.next().await.unwrap() else { panic!("expected an observation") };
+    stream
+        .act(
+            &id,
+            o.step,
+            action_to_wire(tpmddn_core::Action::RotateRight),
+            false,
+        )
+        .await;
+    let Some(In::Observation(o1)) = stream.next().await.unwrap() else {
+        panic!("expected an observation")
+    };
     assert_eq!(o1.step, 1);
     drop(stream);
     tokio::time::sleep(Duration::from_millis(200)).await;
-    let mut again = attach(&mut served.client, &evaluation.evaluation_id, TOKEN).await.unwrap();
+    let mut again = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
+        .await
+        .unwrap();
     let (b, o) = begin_and_observation(&mut again).await;
     assert_eq!((b.episode_id.as_str(), o.step), (id.as_str(), 1));
     assert_eq!(o.view, o1.view, "the same observation, sent again");
-    again.act(&id, 1, action_to_wire(tpmddn_core::Action::MoveAhead), true).await;
+    again
+        .act(&id, 1, action_to_wire(tpmddn_core::Action::MoveAhead), true)
+        .await;
     let record = until_end(&mut again).await;
-    assert_eq!((record.steps, record.stop_reason), (1, pb::StopReason::GaveUp as i32));
-    assert!(matches!(again.next().await.unwrap(), Some(In::EvaluationEnd(_))));
+    assert_eq!(
+        (record.steps, record.stop_reason),
+        (1, pb::StopReason::GaveUp as i32)
+    );
+    assert!(matches!(
+        again.next().await.unwrap(),
+        Some(In::EvaluationEnd(_))
+    ));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn past_the_grace_period_the_remaining_episodes_score_as_failures() {
     let mut served = serve(2, LONG, Duration::from_millis(300)).await;
-    let ids: Vec<&str> = served.split.episodes.iter().map(|e| e.episode_id.as_str()).collect();
+    let ids: Vec<&str> = served
+        .split
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect();
     let evaluation = start(&mut served.client, &ids, 1).await;
-    let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN).await.unwrap();
+    let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
+        .await
+        .unwrap();
     begin_and_observation(&mut stream).await;
     drop(stream);
     let started = Instant::now();
     let done = loop {
         let e = served
             .client
-            .get_evaluation(authorized(pb::GetEvaluationRequest { evaluation_id: evaluation.evaluation_id.clone() }, TOKEN).unwrap())
+            .get_evaluation(
+                authorized(
+                    pb::GetEvaluationRequest {
+                        evaluation_id: evaluation.evaluation_id.clone(),
+                    },
+                    TOKEN,
+                )
+                .unwrap(),
+            )
             .await
             .unwrap()
             .into_inner();
         if e.state == pb::EvaluationState::Done as i32 {
             break e;
         }
-        assert!(started.elapsed() < Duration::from_secs(60), "the evaluation never ended");
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "the evaluation never ended"
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     };
     let metrics = done.metrics.unwrap();
@@ -167,7 +276,10 @@ async fn past_the_grace_period_the_remaining_episodes_score_as_failures() {
         let r: EpisodeRecord = serde_json::from_str(&e.record_json).unwrap();
         assert_eq!(r.stop_reason, StopReason::TimedOut);
     }
-    let e = attach(&mut served.client, &evaluation.evaluation_id, TOKEN).await.err().unwrap();
+    let e = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
+        .await
+        .err()
+        .unwrap();
     assert_eq!(e.code(), Code::FailedPrecondition, "{e:?}");
 }
 
@@ -193,20 +305,39 @@ async fn bad_input_is_a_typed_error_naming_the_field_and_the_evaluation_goes_on(
         (request("val", &[], "a", 17), "concurrency:"),
         (request("val", &[], "evil\u{202E}name", 1), "agent_name:"),
     ] {
-        let e = c.start_evaluation(authorized(req, TOKEN).unwrap()).await.unwrap_err();
+        let e = c
+            .start_evaluation(authorized(req, TOKEN).unwrap())
+            .await
+            .unwrap_err();
         assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
         assert!(e.message().starts_with(field), "{field}: {}", e.message());
     }
     for token in ["tp-unknown", "tp-revoked"] {
-        let e = c.start_evaluation(authorized(request("val", &[], "a", 1), token).unwrap()).await.unwrap_err();
+        let e = c
+            .start_evaluation(authorized(request("val", &[], "a", 1), token).unwrap())
+            .await
+            .unwrap_err();
         assert_eq!(e.code(), Code::Unauthenticated, "{e:?}");
     }
-    let e = c.start_evaluation(request("val", &[], "a", 1)).await.unwrap_err();
+    let e = c
+        .start_evaluation(request("val", &[], "a", 1))
+        .await
+        .unwrap_err();
     assert_eq!(e.code(), Code::Unauthenticated);
-    assert!(served.stores.episodes.lock().unwrap().is_empty(), "nothing stored");
+    assert!(
+        served.stores.episodes.lock().unwrap().is_empty(),
+        "nothing stored"
+    );
 
     let evaluation = start(c, &[&id], 1).await;
-    assert_eq!(attach(c, &evaluation.evaluation_id, "tp-unknown").await.err().unwrap().code(), Code::Unauthenticated);
+    assert_eq!(
+        attach(c, &evaluation.evaluation_id, "tp-unknown")
+            .await
+            .err()
+            .unwrap()
+            .code(),
+        Code::Unauthenticated
+    );
     let mut stream = attach(c, &evaluation.evaluation_id, TOKEN).await.unwrap();
     let (_, o) = begin_and_observation(&mut stream).await;
     let second = attach(c, &evaluation.evaluation_id, TOKEN).await;
@@ -218,9 +349,37 @@ async fn bad_input_is_a_typed_error_naming_the_field_and_the_evaluation_goes_on(
 
     // Each bad answer ends the stream with its error; the episode waits for the agent.
     let bad: [(Out, Code, &str); 3] = [
-        (Out::Action(pb::AgentAction { episode_id: id.clone(), step: o.step, action: 99, ..Default::default() }), Code::InvalidArgument, "action.action"),
-        (Out::Action(pb::AgentAction { episode_id: id.clone(), step: 7, action: 1, ..Default::default() }), Code::FailedPrecondition, "step:"),
-        (Out::Action(pb::AgentAction { episode_id: id.clone(), step: o.step, action: action_to_wire(tpmddn_core::Action::Done), subtask_index: Some(20), give_up: false }), Code::InvalidArgument, "action.subtask_index"),
+        (
+            Out::Action(pb::AgentAction {
+                episode_id: id.clone(),
+                step: o.step,
+                action: 99,
+                ..Default::default()
+            }),
+            Code::InvalidArgument,
+            "action.action",
+        ),
+        (
+            Out::Action(pb::AgentAction {
+                episode_id: id.clone(),
+                step: 7,
+                action: 1,
+                ..Default::default()
+            }),
+            Code::FailedPrecondition,
+            "step:",
+        ),
+        (
+            Out::Action(pb::AgentAction {
+                episode_id: id.clone(),
+                step: o.step,
+                action: action_to_wire(tpmddn_core::Action::Done),
+                subtask_index: Some(20),
+                give_up: false,
+            }),
+            Code::InvalidArgument,
+            "action.subtask_index",
+        ),
     ];
     for (message, code, field) in bad {
         stream.send(message).await;
@@ -237,11 +396,25 @@ async fn bad_input_is_a_typed_error_naming_the_field_and_the_evaluation_goes_on(
         let (_, again) = begin_and_observation(&mut stream).await;
         assert_eq!(again.step, o.step);
     }
-    stream.act(&id, o.step, action_to_wire(tpmddn_core::Action::MoveAhead), true).await;
+    stream
+        .act(
+            &id,
+            o.step,
+            action_to_wire(tpmddn_core::Action::MoveAhead),
+            true,
+        )
+        .await;
     let record = until_end(&mut stream).await;
     assert_eq!(record.stop_reason, pb::StopReason::GaveUp as i32);
     // An answer after the episode ended.
-    stream.act(&id, 0, action_to_wire(tpmddn_core::Action::MoveAhead), false).await;
+    stream
+        .act(
+            &id,
+            0,
+            action_to_wire(tpmddn_core::Action::MoveAhead),
+            false,
+        )
+        .await;
     loop {
         match stream.next().await {
             Ok(Some(In::EvaluationEnd(_))) => {}

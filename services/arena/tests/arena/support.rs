@@ -16,8 +16,7 @@ use tpmddn_arena::{ArenaService, Phases, arena_router};
 use tpmddn_bench::episode::{Dataset, Split};
 use tpmddn_bench::eval::{EvalSettings, Evaluator};
 use tpmddn_core::arena::{
-    EvaluationEpisodeRow, EvaluationRow, EvaluationStore, Participant, ParticipantStore,
-    token_hash,
+    EvaluationEpisodeRow, EvaluationRow, EvaluationStore, Participant, ParticipantStore, token_hash,
 };
 use tpmddn_core::{CoreError, ErrorKind};
 use tpmddn_proto::v1 as pb;
@@ -37,18 +36,33 @@ pub struct MemoryStores {
 
 #[async_trait]
 impl ParticipantStore for MemoryStores {
-    async fn add_participant(&self, name: &str, hash: &str, now: i64) -> Result<Participant, CoreError> {
+    async fn add_participant(
+        &self,
+        name: &str,
+        hash: &str,
+        now: i64,
+    ) -> Result<Participant, CoreError> {
         self.participants
             .lock()
             .unwrap()
             .insert(name.into(), (hash.into(), None));
-        Ok(Participant { name: name.into(), created_ms: now, revoked_ms: None })
+        Ok(Participant {
+            name: name.into(),
+            created_ms: now,
+            revoked_ms: None,
+        })
     }
     async fn revoke_participant(&self, name: &str, now: i64) -> Result<Participant, CoreError> {
         let mut p = self.participants.lock().unwrap();
-        let entry = p.get_mut(name).ok_or_else(|| CoreError::new(ErrorKind::NotFound, name))?;
+        let entry = p
+            .get_mut(name)
+            .ok_or_else(|| CoreError::new(ErrorKind::NotFound, name))?;
         entry.1 = Some(now);
-        Ok(Participant { name: name.into(), created_ms: 0, revoked_ms: Some(now) })
+        Ok(Participant {
+            name: name.into(),
+            created_ms: 0,
+            revoked_ms: Some(now),
+        })
     }
     async fn list_participants(&self) -> Result<Vec<Participant>, CoreError> {
         Ok(Vec::new())
@@ -73,13 +87,24 @@ impl EvaluationStore for MemoryStores {
             .insert(row.evaluation_id.clone(), row.clone());
         Ok(())
     }
-    async fn record_evaluation_episode(&self, id: &str, e: &EvaluationEpisodeRow) -> Result<(), CoreError> {
-        self.episodes.lock().unwrap().entry(id.into()).or_default().push(e.clone());
+    async fn record_evaluation_episode(
+        &self,
+        id: &str,
+        e: &EvaluationEpisodeRow,
+    ) -> Result<(), CoreError> {
+        self.episodes
+            .lock()
+            .unwrap()
+            .entry(id.into())
+            .or_default()
+            .push(e.clone());
         Ok(())
     }
     async fn finish_evaluation(&self, id: &str, metrics: &str, now: i64) -> Result<(), CoreError> {
         let mut evaluations = self.evaluations.lock().unwrap();
-        let row = evaluations.get_mut(id).ok_or_else(|| CoreError::new(ErrorKind::NotFound, id))?;
+        let row = evaluations
+            .get_mut(id)
+            .ok_or_else(|| CoreError::new(ErrorKind::NotFound, id))?;
         row.metrics_json = Some(metrics.into());
         row.finished_ms = Some(now);
         Ok(())
@@ -88,7 +113,13 @@ impl EvaluationStore for MemoryStores {
         Ok(self.evaluations.lock().unwrap().get(id).cloned())
     }
     async fn evaluation_episodes(&self, id: &str) -> Result<Vec<EvaluationEpisodeRow>, CoreError> {
-        Ok(self.episodes.lock().unwrap().get(id).cloned().unwrap_or_default())
+        Ok(self
+            .episodes
+            .lock()
+            .unwrap()
+            .get(id)
+            .cloned()
+            .unwrap_or_default())
     }
 }
 
@@ -117,19 +148,44 @@ pub async fn serve(episodes: usize, deadline: Duration, grace: Duration) -> Serv
     let evaluator =
         Evaluator::new(engine.clone(), engine.clone(), EvalSettings::default()).unwrap();
     let stores = Arc::new(MemoryStores::default());
-    stores.add_participant("tester", &token_hash(TOKEN), 0).await.unwrap();
-    stores.add_participant("revoked", &token_hash("tp-revoked"), 0).await.unwrap();
+    stores
+        .add_participant("tester", &token_hash(TOKEN), 0)
+        .await
+        .unwrap();
+    stores
+        .add_participant("revoked", &token_hash("tp-revoked"), 0)
+        .await
+        .unwrap();
     stores.revoke_participant("revoked", 1).await.unwrap();
     let phases = Phases::public(&["val"], deadline, grace, 1.5);
-    let service = ArenaService::new(dataset, Arc::new(evaluator), phases, stores.clone(), stores.clone());
+    let service = ArenaService::new(
+        dataset,
+        Arc::new(evaluator),
+        phases,
+        stores.clone(),
+        stores.clone(),
+    );
     let (router, _health) = arena_router(service).await.unwrap();
-    let addr = tpmddn_proto::server::spawn_on_loopback(router).await.unwrap();
-    let client = ArenaClient::connect(format!("http://{addr}")).await.unwrap();
-    Served { client, stores, engine, split }
+    let addr = tpmddn_proto::server::spawn_on_loopback(router)
+        .await
+        .unwrap();
+    let client = ArenaClient::connect(format!("http://{addr}"))
+        .await
+        .unwrap();
+    Served {
+        client,
+        stores,
+        engine,
+        split,
+    }
 }
 
 /// Starts an evaluation of `episodes` (ids) as `tester`.
-pub async fn start(client: &mut ArenaClient<Channel>, episodes: &[&str], concurrency: u32) -> pb::Evaluation {
+pub async fn start(
+    client: &mut ArenaClient<Channel>,
+    episodes: &[&str],
+    concurrency: u32,
+) -> pb::Evaluation {
     client
         .start_evaluation(
             authorized(
@@ -164,7 +220,9 @@ impl RawStream {
     /// Sends `message`.
     pub async fn send(&self, message: pb::agent_message::Message) {
         self.to_server
-            .send(pb::AgentMessage { message: Some(message) })
+            .send(pb::AgentMessage {
+                message: Some(message),
+            })
             .await
             .unwrap();
     }
@@ -200,5 +258,8 @@ pub async fn attach(
         .play(authorized(ReceiverStream::new(rx), token).unwrap())
         .await?
         .into_inner();
-    Ok(RawStream { to_server: tx, from_server })
+    Ok(RawStream {
+        to_server: tx,
+        from_server,
+    })
 }

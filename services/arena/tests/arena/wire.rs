@@ -20,7 +20,10 @@ const ALLOWED: [&str; 1] = [
 ];
 
 /// Fields sent only once the episode or the evaluation ended: the scored results.
-const AFTER_THE_END: [&str; 2] = ["tpmddn.v1.EpisodeEnd.record", "tpmddn.v1.Evaluation.metrics"];
+const AFTER_THE_END: [&str; 2] = [
+    "tpmddn.v1.EpisodeEnd.record",
+    "tpmddn.v1.Evaluation.metrics",
+];
 
 fn messages() -> HashMap<String, DescriptorProto> {
     let set = FileDescriptorSet::decode(tpmddn_proto::FILE_DESCRIPTOR_SET).unwrap();
@@ -64,7 +67,9 @@ fn truth_fields(service: &str) -> Vec<String> {
         if !seen.insert(name.clone()) {
             continue;
         }
-        let Some(m) = messages.get(&name) else { continue };
+        let Some(m) = messages.get(&name) else {
+            continue;
+        };
         for f in &m.field {
             let full = format!("{}.{}", name.trim_start_matches('.'), f.name());
             if AFTER_THE_END.contains(&full.as_str()) {
@@ -93,6 +98,14 @@ fn the_walk_finds_the_ground_truth_the_simulator_service_serves() {
     // The same walk over the simulator's service (which serves the evaluator) finds its truth,
     // so the walk above can fail.
     let found = truth_fields("Simulator");
-    assert!(found.iter().any(|f| f.contains("SceneInfo.objects")), "{found:?}");
-    assert!(found.iter().any(|f| f.starts_with("tpmddn.v1.GeodesicDistanceResponse.")), "{found:?}");
+    assert!(
+        found.iter().any(|f| f.contains("SceneInfo.objects")),
+        "{found:?}"
+    );
+    assert!(
+        found
+            .iter()
+            .any(|f| f.starts_with("tpmddn.v1.GeodesicDistanceResponse.")),
+        "{found:?}"
+    );
 }

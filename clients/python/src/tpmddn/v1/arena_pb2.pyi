@@ -18,6 +18,12 @@ EVALUATION_STATE_UNSPECIFIED: EvaluationState
 EVALUATION_STATE_RUNNING: EvaluationState
 EVALUATION_STATE_DONE: EvaluationState
 
+class CancelEvaluationRequest(_message.Message):
+    __slots__ = ("evaluation_id",)
+    EVALUATION_ID_FIELD_NUMBER: _ClassVar[int]
+    evaluation_id: str
+    def __init__(self, evaluation_id: _Optional[str] = ...) -> None: ...
+
 class StartEvaluationRequest(_message.Message):
     __slots__ = ("phase", "split", "episode_ids", "agent_name", "concurrency")
     PHASE_FIELD_NUMBER: _ClassVar[int]
@@ -63,7 +69,7 @@ class GetEvaluationRequest(_message.Message):
     def __init__(self, evaluation_id: _Optional[str] = ...) -> None: ...
 
 class SensorSpec(_message.Message):
-    __slots__ = ("width", "height", "intrinsics", "camera_height_m", "radius_m", "move_step_m", "rotate_step_deg", "look_step_deg", "min_horizon_deg", "max_horizon_deg", "panorama_views", "semantic", "step_deadline_ms", "resume_grace_ms", "success_distance_m", "max_message_bytes")
+    __slots__ = ("width", "height", "intrinsics", "camera_height_m", "radius_m", "move_step_m", "rotate_step_deg", "look_step_deg", "min_horizon_deg", "max_horizon_deg", "panorama_views", "semantic", "step_deadline_ms", "resume_grace_ms", "success_distance_m", "max_message_bytes", "hfov_deg")
     WIDTH_FIELD_NUMBER: _ClassVar[int]
     HEIGHT_FIELD_NUMBER: _ClassVar[int]
     INTRINSICS_FIELD_NUMBER: _ClassVar[int]
@@ -80,6 +86,7 @@ class SensorSpec(_message.Message):
     RESUME_GRACE_MS_FIELD_NUMBER: _ClassVar[int]
     SUCCESS_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     MAX_MESSAGE_BYTES_FIELD_NUMBER: _ClassVar[int]
+    HFOV_DEG_FIELD_NUMBER: _ClassVar[int]
     width: int
     height: int
     intrinsics: _common_pb2.Intrinsics
@@ -96,7 +103,8 @@ class SensorSpec(_message.Message):
     resume_grace_ms: int
     success_distance_m: float
     max_message_bytes: int
-    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., intrinsics: _Optional[_Union[_common_pb2.Intrinsics, _Mapping]] = ..., camera_height_m: _Optional[float] = ..., radius_m: _Optional[float] = ..., move_step_m: _Optional[float] = ..., rotate_step_deg: _Optional[float] = ..., look_step_deg: _Optional[float] = ..., min_horizon_deg: _Optional[float] = ..., max_horizon_deg: _Optional[float] = ..., panorama_views: _Optional[int] = ..., semantic: _Optional[bool] = ..., step_deadline_ms: _Optional[int] = ..., resume_grace_ms: _Optional[int] = ..., success_distance_m: _Optional[float] = ..., max_message_bytes: _Optional[int] = ...) -> None: ...
+    hfov_deg: float
+    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., intrinsics: _Optional[_Union[_common_pb2.Intrinsics, _Mapping]] = ..., camera_height_m: _Optional[float] = ..., radius_m: _Optional[float] = ..., move_step_m: _Optional[float] = ..., rotate_step_deg: _Optional[float] = ..., look_step_deg: _Optional[float] = ..., min_horizon_deg: _Optional[float] = ..., max_horizon_deg: _Optional[float] = ..., panorama_views: _Optional[int] = ..., semantic: _Optional[bool] = ..., step_deadline_ms: _Optional[int] = ..., resume_grace_ms: _Optional[int] = ..., success_distance_m: _Optional[float] = ..., max_message_bytes: _Optional[int] = ..., hfov_deg: _Optional[float] = ...) -> None: ...
 
 class ArenaPose(_message.Message):
     __slots__ = ("x", "z", "yaw_deg", "horizon_deg")
@@ -204,16 +212,18 @@ class Attach(_message.Message):
     def __init__(self, evaluation_id: _Optional[str] = ...) -> None: ...
 
 class AgentAction(_message.Message):
-    __slots__ = ("episode_id", "step", "action", "subtask_index")
+    __slots__ = ("episode_id", "step", "action", "subtask_index", "give_up")
     EPISODE_ID_FIELD_NUMBER: _ClassVar[int]
     STEP_FIELD_NUMBER: _ClassVar[int]
     ACTION_FIELD_NUMBER: _ClassVar[int]
     SUBTASK_INDEX_FIELD_NUMBER: _ClassVar[int]
+    GIVE_UP_FIELD_NUMBER: _ClassVar[int]
     episode_id: str
     step: int
     action: _common_pb2.Action
     subtask_index: int
-    def __init__(self, episode_id: _Optional[str] = ..., step: _Optional[int] = ..., action: _Optional[_Union[_common_pb2.Action, str]] = ..., subtask_index: _Optional[int] = ...) -> None: ...
+    give_up: bool
+    def __init__(self, episode_id: _Optional[str] = ..., step: _Optional[int] = ..., action: _Optional[_Union[_common_pb2.Action, str]] = ..., subtask_index: _Optional[int] = ..., give_up: _Optional[bool] = ...) -> None: ...
 
 class LookAround(_message.Message):
     __slots__ = ("episode_id", "step")

@@ -50,6 +50,11 @@ class ArenaStub:
                 request_serializer=tpmddn_dot_v1_dot_arena__pb2.GetEvaluationRequest.SerializeToString,
                 response_deserializer=tpmddn_dot_v1_dot_arena__pb2.Evaluation.FromString,
                 _registered_method=True)
+        self.CancelEvaluation = channel.unary_unary(
+                '/tpmddn.v1.Arena/CancelEvaluation',
+                request_serializer=tpmddn_dot_v1_dot_arena__pb2.CancelEvaluationRequest.SerializeToString,
+                response_deserializer=tpmddn_dot_v1_dot_arena__pb2.Evaluation.FromString,
+                _registered_method=True)
 
 
 class ArenaServicer:
@@ -82,6 +87,16 @@ class ArenaServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def CancelEvaluation(self, request, context):
+        """Ends one of the caller's running evaluations now: the episode being played and every one
+        not played yet score as failures (STOP_REASON_TIMED_OUT), and the evaluation is scored.
+        Returns it (still RUNNING while its last records are written); NOT_FOUND for an unknown
+        one or another participant's, FAILED_PRECONDITION for one that has ended.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_ArenaServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -98,6 +113,11 @@ def add_ArenaServicer_to_server(servicer, server):
             'GetEvaluation': grpc.unary_unary_rpc_method_handler(
                     servicer.GetEvaluation,
                     request_deserializer=tpmddn_dot_v1_dot_arena__pb2.GetEvaluationRequest.FromString,
+                    response_serializer=tpmddn_dot_v1_dot_arena__pb2.Evaluation.SerializeToString,
+            ),
+            'CancelEvaluation': grpc.unary_unary_rpc_method_handler(
+                    servicer.CancelEvaluation,
+                    request_deserializer=tpmddn_dot_v1_dot_arena__pb2.CancelEvaluationRequest.FromString,
                     response_serializer=tpmddn_dot_v1_dot_arena__pb2.Evaluation.SerializeToString,
             ),
     }
@@ -182,6 +202,33 @@ class Arena:
             target,
             '/tpmddn.v1.Arena/GetEvaluation',
             tpmddn_dot_v1_dot_arena__pb2.GetEvaluationRequest.SerializeToString,
+            tpmddn_dot_v1_dot_arena__pb2.Evaluation.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def CancelEvaluation(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/tpmddn.v1.Arena/CancelEvaluation',
+            tpmddn_dot_v1_dot_arena__pb2.CancelEvaluationRequest.SerializeToString,
             tpmddn_dot_v1_dot_arena__pb2.Evaluation.FromString,
             options,
             channel_credentials,
