@@ -204,7 +204,6 @@ pub async fn play(
 ) -> Result<Played, CoreError> {
     let sensors_spec = evaluation
         .sensors
-        .clone()
         .ok_or_else(|| CoreError::internal("the evaluation names no sensors"))?;
     let config = agent_config_of(&sensors_spec);
     let (outbound, rx) = mpsc::channel(4);
@@ -227,7 +226,7 @@ pub async fn play(
             early: Default::default(),
         }),
         outbound,
-        sensors: sensors_spec.clone(),
+        sensors: sensors_spec,
         current: std::sync::Mutex::new(None),
     });
     let sim: &dyn Simulator = link.as_ref();

@@ -349,7 +349,7 @@ fn evaluation_view(r: &Running, metrics: Option<&MetricsView>) -> pb::Evaluation
         episodes_total: r.row.episode_ids.len() as u32,
         episodes_done: r.link.done.load(Ordering::SeqCst),
         metrics: metrics.map(metrics_to_wire),
-        sensors: Some(r.sensors.clone()),
+        sensors: Some(r.sensors),
     }
 }
 

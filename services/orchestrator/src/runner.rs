@@ -20,12 +20,12 @@ use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
 use tpmddn_bench::picture::trajectory_picture;
 use tpmddn_bench::record::EpisodeRecord;
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
+use tpmddn_core::memory::TargetMemoryEntry;
 use tpmddn_core::perception::{GROUND_TRUTH_SEGMENTER, MappingSettings, NOISY_SEGMENTER};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
 use tpmddn_core::scene::SceneSource;
 use tpmddn_core::{Action, AgentPose, CoreError};
-use tpmddn_core::memory::TargetMemoryEntry;
 
 use crate::agent::{AgentSettings, Services, TempoStats, Variant, method_agent};
 use crate::executor::{

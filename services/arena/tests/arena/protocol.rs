@@ -28,7 +28,7 @@ async fn an_agent_played_through_the_arena_scores_exactly_as_the_evaluator_score
         .collect();
     let evaluation = start(&mut served.client, &ids, 1).await;
     assert_eq!(evaluation.state, pb::EvaluationState::Running as i32);
-    let sensors = evaluation.sensors.clone().unwrap();
+    let sensors = evaluation.sensors.unwrap();
     assert!(sensors.semantic && sensors.panorama_views == 12 && sensors.width == 300);
     let mut through_arena = RandomAgent::new(7);
     let mut seen = Vec::new();
