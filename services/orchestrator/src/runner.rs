@@ -20,7 +20,6 @@ use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
 use tpmddn_bench::picture::trajectory_picture;
 use tpmddn_bench::record::EpisodeRecord;
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
-use tpmddn_core::memory::TargetMemoryEntry;
 use tpmddn_core::perception::{GROUND_TRUTH_SEGMENTER, MappingSettings, NOISY_SEGMENTER};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
@@ -376,7 +375,7 @@ impl Executor {
                     .run_episode(&mut agent, episode, repeat)
                     .await
                     .map_err(bench_error)?;
-                let steps = world_steps(&agent.steps, [episode.start_pose.x, episode.start_pose.z]);
+                let steps = agent.steps;
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
@@ -401,25 +400,13 @@ impl Executor {
                     .map_err(bench_error)?;
                 record.agent = spec.method.name().to_string();
                 let log = agent.log();
-                // The agent senses poses relative to the start; the API shows the world's.
-                let origin = [episode.start_pose.x, episode.start_pose.z];
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
                         subtasks: log.subtasks().to_vec(),
-                        steps: world_steps(log.steps(), origin),
+                        steps: log.steps().to_vec(),
                         status_events: log.judgements().to_vec(),
-                        targets: log
-                            .targets()
-                            .iter()
-                            .map(|t| TargetMemoryEntry {
-                                position_xz: [
-                                    t.position_xz[0] + origin[0],
-                                    t.position_xz[1] + origin[1],
-                                ],
-                                ..t.clone()
-                            })
-                            .collect(),
+                        targets: log.targets().to_vec(),
                         usage: log.usage().clone(),
                         slow_tempo_s: log.stats().slow_s,
                         fast_tempo_s: log.stats().fast_s,
@@ -429,18 +416,6 @@ impl Executor {
             }
         }
     }
-}
-
-/// `steps` as sensed (poses relative to the start, whose world floor point is `origin_xz`), in
-/// the world frame.
-fn world_steps(steps: &[StepRecord], origin_xz: [f64; 2]) -> Vec<StepRecord> {
-    steps
-        .iter()
-        .map(|s| StepRecord {
-            pose: s.pose.from_relative(origin_xz),
-            ..*s
-        })
-        .collect()
 }
 
 /// Wraps a reference agent to keep its trajectory (every action with its feedback and pose).
