@@ -20,6 +20,13 @@ pub fn fresh_id(prefix: &str) -> String {
     format!("{prefix}-{:016x}", h.finish())
 }
 
+/// Now, milliseconds since the Unix epoch (0 for a clock set before it).
+pub fn now_ms() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_millis()).unwrap_or(i64::MAX))
+}
+
 /// `ms` since the Unix epoch as RFC 3339 UTC with milliseconds (`2026-12-14T20:52:19.123Z`).
 pub fn rfc3339(ms: i64) -> String {
     let secs = ms.div_euclid(1000);

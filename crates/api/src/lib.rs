@@ -21,7 +21,7 @@ pub mod views;
 
 pub use body::JsonBody;
 pub use error::{ApiError, ErrorView, no_such_route};
-pub use ids::{fresh_id, rfc3339, timestamp};
+pub use ids::{fresh_id, now_ms, rfc3339, timestamp};
 pub use serve::{
     guard_rest_router, serve_rest_with, spawn_api_on_loopback, spawn_rest_on_loopback,
     spawn_rest_on_loopback_with,

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use tpmddn_core::arena::{EvaluationStore, ParticipantStore};
+use tpmddn_core::arena::ParticipantStore;
 use tpmddn_memory::{Dialect, SqlMemoryBank, redact_url};
 use tpmddn_proto::bank::BankIdentity;
 
@@ -26,13 +26,6 @@ pub async fn open_bank(url: &str) -> Result<Arc<SqlMemoryBank>, AppError> {
 /// that needs both Arena stores opens the bank once with [`open_bank`]: it implements both.
 pub async fn open_participants(url: &str) -> Result<Arc<dyn ParticipantStore>, AppError> {
     let bank: Arc<dyn ParticipantStore> = open_bank(url).await?;
-    Ok(bank)
-}
-
-/// Opens (and migrates) the memory bank at `url`, as [`open_bank`] does, as the Arena's
-/// evaluation store.
-pub async fn open_evaluations(url: &str) -> Result<Arc<dyn EvaluationStore>, AppError> {
-    let bank: Arc<dyn EvaluationStore> = open_bank(url).await?;
     Ok(bank)
 }
 

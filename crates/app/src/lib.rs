@@ -28,7 +28,7 @@ pub mod mapping;
 pub mod ports;
 pub mod serve;
 
-pub use bank::{open_bank, open_evaluations, open_participants};
+pub use bank::{open_bank, open_participants};
 pub use decision::{
     ORACLE_TYPES_BACKEND, ReasonerSettings, dataset_type_oracle, decision_service, local_reasoner,
     local_reasoner_backends,

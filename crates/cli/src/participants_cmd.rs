@@ -3,11 +3,10 @@
 //! token; `list` shows every participant, never a token or a hash. The Arena and the
 //! leaderboard read the same `participants` table of the memory bank.
 
-use std::time::{SystemTime, UNIX_EPOCH};
-
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use serde_json::json;
+use tpmddn_api::{now_ms, rfc3339};
 use tpmddn_core::arena::{Participant, check_display_name, new_token, token_hash};
 
 use crate::serve_cmd::DEFAULT_DATABASE_URL;
@@ -110,7 +109,7 @@ async fn revoke(args: RevokeArgs) -> anyhow::Result<()> {
     if args.json {
         crate::print_json(&participant_json(&p))?;
     } else {
-        let at = p.revoked_ms.map(utc).unwrap_or_default();
+        let at = p.revoked_ms.map(rfc3339).unwrap_or_default();
         println!("revoked participant {:?} (since {at})", p.name);
     }
     Ok(())
@@ -136,10 +135,14 @@ async fn list(args: ListArgs) -> anyhow::Result<()> {
         .max()
         .unwrap_or(0)
         .max("NAME".len());
-    println!("{:<width$}  {:<20}  REVOKED", "NAME", "CREATED");
+    println!("{:<width$}  {:<24}  REVOKED", "NAME", "CREATED");
     for p in &participants {
-        let revoked = p.revoked_ms.map(utc).unwrap_or_else(|| "-".to_string());
-        println!("{:<width$}  {:<20}  {revoked}", p.name, utc(p.created_ms));
+        let revoked = p.revoked_ms.map(rfc3339).unwrap_or_else(|| "-".to_string());
+        println!(
+            "{:<width$}  {:<24}  {revoked}",
+            p.name,
+            rfc3339(p.created_ms)
+        );
     }
     Ok(())
 }
@@ -151,47 +154,4 @@ fn participant_json(p: &Participant) -> serde_json::Value {
         "created_ms": p.created_ms,
         "revoked_ms": p.revoked_ms,
     })
-}
-
-fn now_ms() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| i64::try_from(d.as_millis()).unwrap_or(i64::MAX))
-        .unwrap_or(0)
-}
-
-/// `ms` since the Unix epoch as `YYYY-MM-DDTHH:MM:SSZ` (UTC, proleptic Gregorian).
-fn utc(ms: i64) -> String {
-    let secs = ms.div_euclid(1000);
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Howard Hinnant's civil_from_days.
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn times_print_as_utc() {
-        assert_eq!(utc(0), "1970-01-01T00:00:00Z");
-        assert_eq!(utc(951_782_400_000), "2000-02-29T00:00:00Z");
-        // 2026-12-22T10:31:05.999Z
-        assert_eq!(utc(1_797_935_465_999), "2026-12-22T10:31:05Z");
-        assert_eq!(utc(-1), "1969-12-31T23:59:59Z");
-    }
 }

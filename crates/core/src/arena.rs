@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::CoreError;
+use crate::limits::hex;
 
 /// Longest participant name, in characters.
 pub const MAX_PARTICIPANT_NAME_CHARS: usize = 64;
@@ -63,10 +64,6 @@ pub fn new_token() -> Result<String, CoreError> {
 /// The hash a store keeps of `token`: SHA-256, 64 lower-case hex digits.
 pub fn token_hash(token: &str) -> String {
     hex(&Sha256::digest(token.as_bytes()))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A participant as listed (never with its token).

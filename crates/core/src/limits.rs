@@ -88,8 +88,12 @@ pub fn unguessable_id(prefix: &str) -> Result<String, CoreError> {
     let mut bytes = [0u8; 16];
     getrandom::fill(&mut bytes)
         .map_err(|e| CoreError::internal(format!("the random source failed: {e}")))?;
-    let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
-    Ok(format!("{prefix}-{hex}"))
+    Ok(format!("{prefix}-{}", hex(&bytes)))
+}
+
+/// `bytes` as lower-case hex digits, two a byte.
+pub(crate) fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 #[cfg(test)]

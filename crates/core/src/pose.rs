@@ -36,16 +36,6 @@ impl AgentPose {
         }
     }
 
-    /// The inverse of [`AgentPose::relative_to`]: this pose, given in a frame whose origin is
-    /// the world's floor point `origin_xz`, in the world frame.
-    pub fn from_relative(self, origin_xz: [f64; 2]) -> AgentPose {
-        AgentPose {
-            x: self.x + origin_xz[0],
-            z: self.z + origin_xz[1],
-            ..self
-        }
-    }
-
     /// Unit vector (x, z) the agent faces on the floor plane.
     pub fn forward_xz(&self) -> [f64; 2] {
         let yaw = self.yaw_deg.to_radians();

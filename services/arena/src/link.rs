@@ -173,7 +173,7 @@ impl Link {
 
     /// The stream attached now, waiting up to the grace period for one; past it the
     /// evaluation is abandoned.
-    async fn attached_stream(&self) -> Result<Outbound, Abandoned> {
+    async fn attached_stream(&self) -> Result<(Outbound, u64), Abandoned> {
         let mut rx = self.attached.subscribe();
         loop {
             if self.is_abandoned() {
@@ -181,7 +181,7 @@ impl Link {
             }
             let now = rx.borrow_and_update().clone();
             if let Some(out) = now.out.filter(|o| !o.is_closed()) {
-                return Ok(out);
+                return Ok((out, now.generation));
             }
             let until = now.since + self.grace;
             tokio::select! {
@@ -203,14 +203,9 @@ impl Link {
     /// generation of the stream that took it.
     pub async fn send(&self, message: pb::ArenaMessage) -> Result<u64, Abandoned> {
         loop {
-            let generation = self.attached.borrow().generation;
-            let out = self.attached_stream().await?;
-            let now = self.attached.borrow().generation;
-            if now != generation {
-                continue;
-            }
+            let (out, generation) = self.attached_stream().await?;
             if out.send(Ok(message.clone())).await.is_ok() {
-                return Ok(now);
+                return Ok(generation);
             }
             self.detach(&out);
         }

@@ -129,25 +129,13 @@ impl RemoteAgent {
                     "the episode has not begun",
                 ));
             };
-            if attached.out.is_none() {
-                // Away: wait for the agent to come back (the link abandons past the grace).
-                let grace_until = attached.since + self.link.grace();
-                tokio::select! {
-                    answer = answers.recv() => return answer.ok_or_else(|| self.gone()),
-                    changed = changes.changed() => {
-                        if changed.is_err() {
-                            return Err(self.gone());
-                        }
-                        self.redeliver().await?;
-                        until = Instant::now() + self.deadline;
-                    }
-                    () = tokio::time::sleep_until(grace_until) => {
-                        self.link.abandon();
-                        return Err(self.gone());
-                    }
-                }
-                continue;
-            }
+            // Away, the agent has the grace period to come back; attached, the deadline.
+            let away = attached.out.is_none();
+            let wake = if away {
+                attached.since + self.link.grace()
+            } else {
+                until
+            };
             tokio::select! {
                 answer = answers.recv() => return answer.ok_or_else(|| self.gone()),
                 changed = changes.changed() => {
@@ -159,7 +147,11 @@ impl RemoteAgent {
                     self.redeliver().await?;
                     until = Instant::now() + self.deadline;
                 }
-                () = tokio::time::sleep_until(until) => {
+                () = tokio::time::sleep_until(wake) => {
+                    if away {
+                        self.link.abandon();
+                        return Err(self.gone());
+                    }
                     return Err(self.timed_out(format!(
                         "no answer within the step deadline of {} ms",
                         self.deadline.as_millis()
@@ -171,7 +163,7 @@ impl RemoteAgent {
 
     /// The decision of an action answer; a bad one ends the stream with a typed error (the
     /// evaluation goes on, the agent may come back and answer again).
-    async fn decision(&self, a: &pb::AgentAction) -> Result<Decision, Status> {
+    fn decision(&self, a: &pb::AgentAction) -> Result<Decision, Status> {
         let action = action_from_wire(a.action, "action.action")
             .map_err(|e| Status::invalid_argument(e.message))?;
         if let Some(i) = a.subtask_index {
@@ -231,7 +223,7 @@ impl Agent for RemoteAgent {
             message: Some(Message::Observation(pb::Observation {
                 episode_id: self.episode_id.clone(),
                 step: sensors.steps,
-                view: Some(view_of(&frame, self.semantic)),
+                view: Some(view_of(frame, self.semantic)),
                 last_action: sensors.last.map_or(0, |o| action_to_wire(o.action)),
                 last_feedback: sensors.last.map_or(0, |o| feedback_to_wire(o.feedback)),
             })),
@@ -242,7 +234,7 @@ impl Agent for RemoteAgent {
         loop {
             match self.answer().await? {
                 Answer::Act(a) if a.give_up => return Ok(None),
-                Answer::Act(a) => match self.decision(&a).await {
+                Answer::Act(a) => match self.decision(&a) {
                     Ok(d) => return Ok(Some(d)),
                     Err(status) => {
                         self.link.fail_stream(status).await;
@@ -263,7 +255,7 @@ impl Agent for RemoteAgent {
                         .frames()
                         .map_err(BenchError::from)?
                         .iter()
-                        .map(|f| view_of(&f.clone().relative_to(self.origin_xz), self.semantic))
+                        .map(|f| view_of(f.clone().relative_to(self.origin_xz), self.semantic))
                         .collect();
                     self.link.expect_answer(&self.episode_id, sensors.steps);
                     self.deliver(pb::ArenaMessage {

@@ -10,9 +10,9 @@
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
-use tpmddn_api::{EpisodeRecordView, MetricsView, metrics_to_wire, record_to_wire};
+use tpmddn_api::{EpisodeRecordView, MetricsView, metrics_to_wire, now_ms, record_to_wire};
 use tpmddn_bench::episode::{Dataset, Episode};
 use tpmddn_bench::eval::Evaluator;
 use tpmddn_bench::record::{EpisodeRecord, Metrics};
@@ -89,12 +89,6 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-fn now_ms() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_millis()).unwrap_or(i64::MAX))
-}
-
 fn encode<T: serde::Serialize>(what: &str, value: &T) -> Result<String, CoreError> {
     serde_json::to_string(value).map_err(|e| CoreError::internal(format!("encoding {what}: {e}")))
 }
@@ -159,23 +153,6 @@ impl ArenaService {
             )));
         }
         let episodes = self.episodes(&phase, &request.episode_ids)?;
-        {
-            let running = lock(&self.inner.running);
-            let mine = running
-                .values()
-                .filter(|r| r.row.participant == participant)
-                .count();
-            if mine >= MAX_RUNNING_PER_PARTICIPANT || running.len() >= MAX_RUNNING_EVALUATIONS {
-                return Err(CoreError::new(
-                    ErrorKind::ResourceExhausted,
-                    format!(
-                        "evaluations: {participant} has {mine} running (at most \
-                         {MAX_RUNNING_PER_PARTICIPANT}; the Arena at most \
-                         {MAX_RUNNING_EVALUATIONS}); wait for one to end"
-                    ),
-                ));
-            }
-        }
         let row = EvaluationRow {
             evaluation_id: unguessable_id("ev")?,
             participant: participant.to_string(),
@@ -187,15 +164,36 @@ impl ArenaService {
             metrics_json: None,
             finished_ms: None,
         };
-        self.inner.store.create_evaluation(&row).await?;
-        let sensors = sensor_spec(&self.inner.evaluator.settings().agent, &phase.switches);
         let grace = Duration::from_millis(u64::from(phase.switches.resume_grace_ms));
         let running = Arc::new(Running {
             link: Arc::new(Link::new(&row.evaluation_id, grace)),
+            sensors: sensor_spec(&self.inner.evaluator.settings().agent, &phase.switches),
             row,
-            sensors,
         });
-        lock(&self.inner.running).insert(running.row.evaluation_id.clone(), running.clone());
+        let id = running.row.evaluation_id.clone();
+        // Counted and taken in one step, so concurrent starts cannot pass the bounds together.
+        {
+            let mut all = lock(&self.inner.running);
+            let mine = all
+                .values()
+                .filter(|r| r.row.participant == participant)
+                .count();
+            if mine >= MAX_RUNNING_PER_PARTICIPANT || all.len() >= MAX_RUNNING_EVALUATIONS {
+                return Err(CoreError::new(
+                    ErrorKind::ResourceExhausted,
+                    format!(
+                        "evaluations: {participant} has {mine} running (at most \
+                         {MAX_RUNNING_PER_PARTICIPANT}; the Arena at most \
+                         {MAX_RUNNING_EVALUATIONS}); wait for one to end"
+                    ),
+                ));
+            }
+            all.insert(id.clone(), running.clone());
+        }
+        if let Err(e) = self.inner.store.create_evaluation(&running.row).await {
+            lock(&self.inner.running).remove(&id);
+            return Err(e);
+        }
         let span = tracing::info_span!("evaluation", id = %running.row.evaluation_id);
         tokio::spawn(
             play(self.inner.clone(), running.clone(), episodes, concurrency).instrument(span),
@@ -308,22 +306,7 @@ impl ArenaService {
             .evaluation_episodes(evaluation_id)
             .await?
             .len() as u32;
-        Ok(pb::Evaluation {
-            evaluation_id: row.evaluation_id.clone(),
-            participant: row.participant.clone(),
-            agent_name: row.agent_name.clone(),
-            phase: row.phase.clone(),
-            split: row.split.clone(),
-            state: if metrics.is_some() {
-                pb::EvaluationState::Done
-            } else {
-                pb::EvaluationState::Running
-            } as i32,
-            episodes_total: row.episode_ids.len() as u32,
-            episodes_done: done,
-            metrics: metrics.as_ref().map(metrics_to_wire),
-            sensors,
-        })
+        Ok(evaluation_wire(&row, done, metrics.as_ref(), sensors))
     }
 }
 
@@ -334,23 +317,39 @@ fn not_found(evaluation_id: &str) -> CoreError {
     )
 }
 
-fn evaluation_view(r: &Running, metrics: Option<&MetricsView>) -> pb::Evaluation {
+/// The wire form of evaluation `row` with `done` episodes scored: DONE with `metrics` once
+/// they are known, RUNNING before.
+fn evaluation_wire(
+    row: &EvaluationRow,
+    done: u32,
+    metrics: Option<&MetricsView>,
+    sensors: Option<pb::SensorSpec>,
+) -> pb::Evaluation {
     pb::Evaluation {
-        evaluation_id: r.row.evaluation_id.clone(),
-        participant: r.row.participant.clone(),
-        agent_name: r.row.agent_name.clone(),
-        phase: r.row.phase.clone(),
-        split: r.row.split.clone(),
+        evaluation_id: row.evaluation_id.clone(),
+        participant: row.participant.clone(),
+        agent_name: row.agent_name.clone(),
+        phase: row.phase.clone(),
+        split: row.split.clone(),
         state: if metrics.is_some() {
             pb::EvaluationState::Done
         } else {
             pb::EvaluationState::Running
         } as i32,
-        episodes_total: r.row.episode_ids.len() as u32,
-        episodes_done: r.link.done.load(Ordering::SeqCst),
+        episodes_total: row.episode_ids.len() as u32,
+        episodes_done: done,
         metrics: metrics.map(metrics_to_wire),
-        sensors: Some(r.sensors),
+        sensors,
     }
+}
+
+fn evaluation_view(r: &Running, metrics: Option<&MetricsView>) -> pb::Evaluation {
+    evaluation_wire(
+        &r.row,
+        r.link.done.load(Ordering::SeqCst),
+        metrics,
+        Some(r.sensors),
+    )
 }
 
 /// Plays `episodes` of `running`, `concurrency` at once, then ends the evaluation.

@@ -42,11 +42,10 @@ pub fn pose_from_wire(pose: Option<&pb::ArenaPose>, field: &str) -> Result<Agent
     })
 }
 
-/// The view of `frame` (a frame relative to the start, as the evaluator's sensors give it);
-/// the segmentation is left out unless `semantic`.
-pub fn view_of(frame: &Frame, semantic: bool) -> pb::View {
+/// The view of `frame` (already in the start frame: [`Frame::relative_to`]); the segmentation
+/// is left out unless `semantic`. The RGB buffer moves into the view.
+pub fn view_of(frame: Frame, semantic: bool) -> pb::View {
     pb::View {
-        rgb: frame.rgb.clone().into(),
         depth_m: f32_to_le_bytes(&frame.depth_m).into(),
         instance: if semantic {
             u32_to_le_bytes(&frame.instance).into()
@@ -54,10 +53,11 @@ pub fn view_of(frame: &Frame, semantic: bool) -> pb::View {
             Default::default()
         },
         instance_types: if semantic {
-            frame.instance_types.clone()
+            frame.instance_types
         } else {
             BTreeMap::new()
         },
+        rgb: frame.rgb.into(),
         start_from_camera: matrix_from_isometry(&frame.world_from_camera),
         pose: Some(pose_to_wire(frame.agent_pose)),
     }
@@ -90,17 +90,9 @@ pub fn frame_of(
         check("instance", view.instance.len(), pixels * 4)?;
         u32_from_le_bytes(&view.instance)
     };
-    let intrinsics = sensors
+    let intrinsics: Intrinsics = sensors
         .intrinsics
-        .as_ref()
-        .map(|i| Intrinsics {
-            fx: i.fx,
-            fy: i.fy,
-            cx: i.cx,
-            cy: i.cy,
-            width: i.width,
-            height: i.height,
-        })
+        .map(Into::into)
         .ok_or_else(|| CoreError::invalid_argument("sensors.intrinsics: missing"))?;
     let frame = Frame {
         width,
@@ -122,18 +114,10 @@ pub fn frame_of(
 
 /// The sensor description of an agent with body and camera `agent` under a phase's switches.
 pub fn sensor_spec(agent: &AgentConfig, switches: &SensorSwitches) -> pb::SensorSpec {
-    let i = Intrinsics::from_hfov(agent.width, agent.height, agent.hfov_deg);
     pb::SensorSpec {
         width: agent.width,
         height: agent.height,
-        intrinsics: Some(pb::Intrinsics {
-            fx: i.fx,
-            fy: i.fy,
-            cx: i.cx,
-            cy: i.cy,
-            width: i.width,
-            height: i.height,
-        }),
+        intrinsics: Some(Intrinsics::from_hfov(agent.width, agent.height, agent.hfov_deg).into()),
         camera_height_m: agent.camera_height_m,
         radius_m: agent.radius_m,
         move_step_m: agent.move_step_m,
