@@ -4,6 +4,7 @@
 //! `run_scheduling`, on a test double of the executor: `run_double`), and the agents against
 //! real services (`bench_failures`, `unplannable_targets`). `support` starts the stack.
 
+mod arena_entry;
 mod bench_failures;
 mod episodes_api;
 mod planner_grpc;

@@ -13,6 +13,7 @@ use tpmddn_core::decision::{
     BreakLlm, BreakRequest, Decomposition, LocateAnswer, LocateLlm, LocateRequest, Reasoner,
     StatusAnswer, StatusMllm, StatusRequest,
 };
+use tpmddn_core::memory::TargetMemoryEntry;
 use tpmddn_core::runs::RunStore;
 use tpmddn_core::{Action, CoreError, ErrorKind};
 use tpmddn_memory::SqlMemoryBank;
@@ -83,8 +84,17 @@ async fn awm_runs_in_process_with_its_state_in_the_memory_bank() {
         let subtasks = bank.subtasks(&key).await.expect("subtasks stored");
         assert_eq!(subtasks.len(), run.subtasks.len());
         assert!(!subtasks.is_empty());
+        // The bank keeps what the agent sensed (its start frame); the run shows the house's.
         let targets = bank.targets(&key).await.expect("targets stored");
-        assert_eq!(targets, run.targets);
+        let start = [rec.start_pose.x, rec.start_pose.z];
+        let in_house: Vec<_> = targets
+            .iter()
+            .map(|t| TargetMemoryEntry {
+                position_xz: [t.position_xz[0] + start[0], t.position_xz[1] + start[1]],
+                ..t.clone()
+            })
+            .collect();
+        assert_eq!(in_house, run.targets);
         let steps = bank.trajectory(&key).await.expect("trajectory stored");
         assert_eq!(steps.len(), run.steps.len());
         assert!(!bank.objects(&key, &[]).await.expect("objects").is_empty());

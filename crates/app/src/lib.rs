@@ -16,6 +16,8 @@
 //!   OpenAI-compatible endpoint, the diagnostic `oracle-types` backend.
 //! * [`bank`]: opening the memory bank (and the Arena's participant and evaluation stores in
 //!   it), and the identity a service tells its callers.
+//! * [`entrant`]: a built-in method played through the Arena as an outside agent
+//!   (`tpmddn arena run`).
 //! * [`error`]: [`AppError`], why the application could not be wired.
 
 #![warn(missing_docs)]
@@ -23,6 +25,7 @@
 pub mod arena;
 pub mod bank;
 pub mod decision;
+pub mod entrant;
 pub mod error;
 pub mod mapping;
 pub mod ports;

@@ -25,7 +25,8 @@ pub struct AgentTask<'a> {
     pub episode: &'a Episode,
     /// The instruction.
     pub instruction: &'a str,
-    /// The start pose, world frame.
+    /// The start pose as the agent senses it ([`Sensors::start_pose`]: position 0, 0; the
+    /// start's yaw and horizon). Reference agents find the world pose in `episode`.
     pub start_pose: AgentPose,
     /// The step budget (Len_max).
     pub max_steps: u32,
@@ -57,14 +58,18 @@ impl Decision {
     }
 }
 
-/// What an agent can sense during an episode: its last step's outcome and the camera.
-/// Panoramas are free (not steps) and counted separately.
+/// What an agent can sense during an episode: its last step's outcome and the camera, as a
+/// robot's odometry gives them: every pose (and every frame's camera pose) is relative to the
+/// episode's start position, the start's floor point being the origin, axes and yaw those of
+/// the house (a compass). Panoramas are free (not steps) and counted separately.
 pub struct Sensors<'a> {
     sim: &'a dyn Simulator,
     session_id: &'a str,
-    /// The agent's pose now, world frame.
+    /// The start's world floor point (x, z), metres: the origin of what the agent senses.
+    origin_xz: [f64; 2],
+    /// The agent's pose now, relative to the start.
     pub pose: AgentPose,
-    /// The outcome of the last action, if any.
+    /// The outcome of the last action (its pose relative to the start), if any.
     pub last: Option<StepOutcome>,
     /// Steps taken so far.
     pub steps: u32,
@@ -73,37 +78,60 @@ pub struct Sensors<'a> {
 }
 
 impl<'a> Sensors<'a> {
-    /// Sensors on session `session_id` of `sim`, at `pose`.
-    pub fn new(sim: &'a dyn Simulator, session_id: &'a str, pose: AgentPose) -> Self {
+    /// Sensors on session `session_id` of `sim`, whose agent starts at `start` (world frame).
+    pub fn new(sim: &'a dyn Simulator, session_id: &'a str, start: AgentPose) -> Self {
+        let origin_xz = [start.x, start.z];
         Sensors {
             sim,
             session_id,
-            pose,
+            origin_xz,
+            pose: start.relative_to(origin_xz),
             last: None,
             steps: 0,
             panoramas: 0,
         }
     }
 
-    /// Takes in the outcome of one more step: the pose after it, the outcome, one more step.
+    /// The start pose as the agent senses it (position 0, 0; the start's yaw and horizon).
+    pub fn start_pose(start: AgentPose) -> AgentPose {
+        start.relative_to([start.x, start.z])
+    }
+
+    /// Takes in the outcome of one more step (`outcome.pose` in the world frame).
     pub fn record_step(&mut self, outcome: StepOutcome) {
-        self.pose = outcome.pose;
-        self.last = Some(outcome);
+        self.pose = outcome.pose.relative_to(self.origin_xz);
+        self.last = Some(StepOutcome {
+            pose: self.pose,
+            ..outcome
+        });
         self.steps += 1;
     }
 
-    /// The current camera frame.
+    /// The current camera frame, relative to the start.
     pub async fn observe(&self) -> Result<Frame, BenchError> {
-        Ok(self.sim.observe(self.session_id).await?)
+        Ok(self
+            .sim
+            .observe(self.session_id)
+            .await?
+            .relative_to(self.origin_xz))
     }
 
-    /// A panorama at the current pose (counted in `panoramas`, not in steps), in the form the
-    /// simulator's transport delivered it ([`Simulator::panorama_to_relay`]): its frames come
-    /// from [`Panorama::frames`], and a mapper of the same transport takes it as it is.
+    /// A panorama at the current pose (counted in `panoramas`, not in steps), relative to the
+    /// start. When the start is the world's origin it comes in the form the simulator's
+    /// transport delivered it ([`Simulator::panorama_to_relay`]), for a mapper of the same
+    /// transport to take as it is; otherwise decoded and moved.
     pub async fn panorama(&mut self) -> Result<Panorama, BenchError> {
         let panorama = self.sim.panorama_to_relay(self.session_id).await?;
         self.panoramas += 1;
-        Ok(panorama)
+        if self.origin_xz == [0.0, 0.0] {
+            return Ok(panorama);
+        }
+        let frames = panorama
+            .frames()?
+            .iter()
+            .map(|f| f.clone().relative_to(self.origin_xz))
+            .collect();
+        Ok(Panorama::from_frames(frames))
     }
 }
 
@@ -194,6 +222,8 @@ pub struct OracleAgent {
     credits: Vec<Vec<usize>>,
     cursor: usize,
     done_count: usize,
+    /// The episode's start, world floor point (x, z): sensed poses are relative to it.
+    origin_xz: [f64; 2],
 }
 
 impl OracleAgent {
@@ -212,6 +242,7 @@ impl OracleAgent {
             credits: Vec::new(),
             cursor: 0,
             done_count: 0,
+            origin_xz: [0.0, 0.0],
         }
     }
 
@@ -263,7 +294,9 @@ impl Agent for OracleAgent {
         self.agent = *task.agent;
         self.eps_m = task.success_distance_m;
         self.budget = task.max_steps;
-        self.replan(task.start_pose, 0);
+        let start = task.episode.start_pose;
+        self.origin_xz = [start.x, start.z];
+        self.replan(start, 0);
         Ok(())
     }
 
@@ -280,7 +313,7 @@ impl Agent for OracleAgent {
                 self.pending.retain(|k| !credited.contains(k));
                 self.done_count += 1;
             }
-            let p = sensors.pose;
+            let p = sensors.pose.from_relative(self.origin_xz);
             if (expected.x - p.x).abs() > 1e-9
                 || (expected.z - p.z).abs() > 1e-9
                 || (expected.yaw_deg - p.yaw_deg).abs() > 1e-9

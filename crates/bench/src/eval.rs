@@ -205,13 +205,15 @@ impl Evaluator {
         let task = AgentTask {
             episode,
             instruction: &episode.instruction,
-            start_pose: episode.start_pose,
+            start_pose: Sensors::start_pose(episode.start_pose),
             max_steps,
             success_distance_m: self.settings.success_distance_m,
             agent: &self.settings.agent,
             repeat,
         };
         let mut sensors = Sensors::new(self.sim.as_ref(), session_id, episode.start_pose);
+        // The world pose, for the measures (the agent senses it relative to the start).
+        let mut pose = episode.start_pose;
         let mut gave_up = false;
         let outcome: Result<(), BenchError> = async {
             agent.reset(&task).await?;
@@ -220,8 +222,9 @@ impl Evaluator {
                     gave_up = true;
                     break;
                 };
-                let before = sensors.pose;
+                let before = pose;
                 let out = self.sim.step(session_id, decision.action).await?;
+                pose = out.pose;
                 sensors.record_step(out);
                 record.actions.push(decision.action);
                 let event = StepEvent {

@@ -2,6 +2,7 @@
 //!
 //! Every setting can be given as a flag or as a `TPMDDN_*` environment variable (flags win).
 
+mod arena_cmd;
 mod bench_cmd;
 mod data_cmd;
 mod dataset_cmd;
@@ -66,6 +67,9 @@ enum Command {
     /// The Arena's participants: add one (prints its token once), revoke one, list them.
     #[command(subcommand)]
     Participants(participants_cmd::ParticipantsCommand),
+    /// The Arena's client: evaluate a built-in method as an outside agent (`arena run`).
+    #[command(subcommand)]
+    Arena(arena_cmd::ArenaCommand),
     /// Model files: install the embedded reasoner's all-MiniLM-L6-v2.
     #[command(subcommand)]
     Models(reason_cmd::ModelsCommand),
@@ -93,6 +97,7 @@ fn main() -> std::process::ExitCode {
         Command::Models(c) => reason_cmd::run_models(c),
         Command::Leaderboard(c) => leaderboard_cmd::run(c),
         Command::Participants(c) => participants_cmd::run(c),
+        Command::Arena(c) => arena_cmd::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

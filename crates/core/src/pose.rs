@@ -36,6 +36,16 @@ impl AgentPose {
         }
     }
 
+    /// The pose whose [`AgentPose::relative_to`] `origin_xz` is this one: the position moved
+    /// by +`origin_xz`, yaw and horizon kept.
+    pub fn from_relative(self, origin_xz: [f64; 2]) -> AgentPose {
+        AgentPose {
+            x: self.x + origin_xz[0],
+            z: self.z + origin_xz[1],
+            ..self
+        }
+    }
+
     /// Unit vector (x, z) the agent faces on the floor plane.
     pub fn forward_xz(&self) -> [f64; 2] {
         let yaw = self.yaw_deg.to_radians();

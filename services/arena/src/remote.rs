@@ -1,6 +1,6 @@
 //! [`RemoteAgent`]: the bench [`Agent`] an Arena evaluation plays each episode with. It sends
-//! the agent's sensors (what [`Sensors`] gives, moved to the start frame: frames and poses
-//! relative to the episode's start position, the heading a compass) over the evaluation's stream and waits for the answer within the phase's deadline, so the bench
+//! the agent's sensors (what [`Sensors`] gives: frames and poses relative to the start) over the
+//! evaluation's stream and waits for the answer within the phase's deadline, so the bench
 //! evaluator scores the outside agent exactly as it scores any other.
 
 use std::sync::Arc;
@@ -37,8 +37,6 @@ pub struct RemoteAgent {
     begin: Option<(pb::ArenaMessage, Option<u64>)>,
     /// The observation awaiting an answer, and the generation it was last delivered on.
     pending: Option<(pb::ArenaMessage, u64)>,
-    /// The episode's start, world floor point (x, z): the origin of what the agent is sent.
-    origin_xz: [f64; 2],
 }
 
 impl RemoteAgent {
@@ -55,7 +53,6 @@ impl RemoteAgent {
             answers: None,
             begin: None,
             pending: None,
-            origin_xz: [0.0, 0.0],
         }
     }
 
@@ -193,7 +190,6 @@ impl Agent for RemoteAgent {
 
     async fn reset(&mut self, task: &AgentTask<'_>) -> Result<(), BenchError> {
         self.episode_id = task.episode.episode_id.clone();
-        self.origin_xz = [task.episode.start_pose.x, task.episode.start_pose.z];
         let begin = pb::EpisodeBegin {
             episode_id: self.episode_id.clone(),
             index: self.index,
@@ -218,7 +214,7 @@ impl Agent for RemoteAgent {
         if self.link.is_abandoned() {
             return Err(self.gone());
         }
-        let frame = sensors.observe().await?.relative_to(self.origin_xz);
+        let frame = sensors.observe().await?;
         let observation = pb::ArenaMessage {
             message: Some(Message::Observation(pb::Observation {
                 episode_id: self.episode_id.clone(),
@@ -255,7 +251,7 @@ impl Agent for RemoteAgent {
                         .frames()
                         .map_err(BenchError::from)?
                         .iter()
-                        .map(|f| view_of(f.clone().relative_to(self.origin_xz), self.semantic))
+                        .map(|f| view_of(f.clone(), self.semantic))
                         .collect();
                     self.link.expect_answer(&self.episode_id, sensors.steps);
                     self.deliver(pb::ArenaMessage {

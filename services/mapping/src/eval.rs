@@ -297,8 +297,10 @@ pub fn eval_poses(
 }
 
 /// Integrates a panorama at each of `poses` of `house` through `mapper` into a fresh episode
-/// (steps 0, 10, 20...) and scores the result. With `noise`, frames get its depth noise before
-/// integration (set `settings.segmenter` to the noisy detector's name too).
+/// (steps 0, 10, 20...) and scores the result. The frames are moved to the first pose's frame
+/// (relative to its floor point), as an agent starting there senses them, and what the mapper
+/// gives is moved back to the house's frame for scoring. With `noise`, frames get its depth
+/// noise before integration (set `settings.segmenter` to the noisy detector's name too).
 pub async fn evaluate_house(
     house: &dyn EvalHouse,
     mapper: &dyn EvalMapper,
@@ -309,9 +311,14 @@ pub async fn evaluate_house(
 ) -> Result<HouseEval, CoreError> {
     let info = house.scene_info();
     let episode = mapper.new_episode(&info.house_id).await?;
+    let origin = poses.first().map_or([0.0, 0.0], |p| [p.x, p.z]);
     let mut visible = BTreeMap::new();
     for (k, pose) in poses.iter().enumerate() {
-        let mut frames = house.panorama(pose);
+        let mut frames: Vec<Frame> = house
+            .panorama(pose)
+            .into_iter()
+            .map(|f| f.relative_to(origin))
+            .collect();
         visible_pixels(&frames, &mut visible);
         if let Some(n) = noise {
             n.apply_depth_noise(&mut frames);
@@ -321,7 +328,13 @@ pub async fn evaluate_house(
             .integrate(&episode, (k as u32) * 10, &frames, settings)
             .await?;
     }
-    let memory = mapper.mapper().objects(&episode, &[]).await?;
+    let mut memory = mapper.mapper().objects(&episode, &[]).await?;
+    for entry in &mut memory {
+        entry.center_xz = [
+            entry.center_xz[0] + origin[0],
+            entry.center_xz[1] + origin[1],
+        ];
+    }
     let mut counts = score_objects(&memory, &info, &visible, config);
     let grids = mapper
         .mapper()
@@ -331,7 +344,7 @@ pub async fn evaluate_house(
         score_grid(
             obstacle,
             explored,
-            &|x, z| house.navigable(x, z),
+            &|x, z| house.navigable(x + origin[0], z + origin[1]),
             &mut counts,
         );
     }

@@ -5,8 +5,9 @@
 //! cells dilated by the agent radius.
 //!
 //! The memory bank keeps two count layers per episode, [`FLOOR_HITS`] and [`OBSTACLE_HITS`]
-//! (one saturating byte a cell, on a grid aligned to multiples of the cell size that grows as
-//! the agent sees more); the wire grids are derived from them when asked for.
+//! (one saturating byte a cell, on a grid whose cell centres lie on multiples of the cell size,
+//! growing as the agent sees more); the wire grids are derived from them when asked for. The
+//! frame's origin, where an agent sensing its start frame starts, is thus a cell's centre.
 
 use tpmddn_core::memory::{MapLayer, ObjectMemoryEntry};
 use tpmddn_core::perception::{Grid, GridCells, GridLayer, MappingSettings};
@@ -29,15 +30,19 @@ pub const OBSTACLE_MIN_HITS: u8 = 1;
 /// Obstacle counts are kept on cells this many times finer than the grid (so that dilation by
 /// the agent radius measures from where the obstacle points are, to half a grid cell).
 pub const OBSTACLE_SUBDIVISION: u32 = 2;
+/// Half a cell, in cells: cell `c` covers x in [(c − ½)·cell_m, (c + ½)·cell_m).
+const HALF_CELL: f64 = 0.5;
+// Fine obstacle cells then start on multiples of the fine size too (an even subdivision).
+const _: () = assert!(OBSTACLE_SUBDIVISION.is_multiple_of(2));
 
-/// The geometry of an episode's grids: cell size and an origin on multiples of it.
+/// The geometry of an episode's grids: cell size, and cell centres on multiples of it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridGeometry {
     /// Side of a cell, metres.
     pub cell_m: f64,
-    /// Column of cell 0 in units of cells from world x = 0.
+    /// Column of cell 0 in units of cells from x = 0 (its centre is at `col0 · cell_m`).
     pub col0: i64,
-    /// Row of cell 0 in units of cells from world z = 0.
+    /// Row of cell 0 in units of cells from z = 0 (its centre is at `row0 · cell_m`).
     pub row0: i64,
     /// Cells along +x.
     pub cols: u32,
@@ -46,11 +51,11 @@ pub struct GridGeometry {
 }
 
 impl GridGeometry {
-    /// World (x, z) of the min corner of cell (0, 0).
+    /// (x, z) of the min corner of cell (0, 0), half a cell below its centre.
     pub fn origin_xz(&self) -> [f64; 2] {
         [
-            self.col0 as f64 * self.cell_m,
-            self.row0 as f64 * self.cell_m,
+            (self.col0 as f64 - HALF_CELL) * self.cell_m,
+            (self.row0 as f64 - HALF_CELL) * self.cell_m,
         ]
     }
 }
@@ -156,8 +161,8 @@ pub fn from_layers(layers: &[MapLayer]) -> Result<Option<CountGrids>, CoreError>
     }
     let geometry = GridGeometry {
         cell_m: f.cell_m,
-        col0: (f.origin_xz[0] / f.cell_m).round() as i64,
-        row0: (f.origin_xz[1] / f.cell_m).round() as i64,
+        col0: (f.origin_xz[0] / f.cell_m + HALF_CELL).round() as i64,
+        row0: (f.origin_xz[1] / f.cell_m + HALF_CELL).round() as i64,
         cols: f.cols,
         rows: f.rows,
     };
@@ -205,16 +210,16 @@ impl CountGrids {
             c1 = g.col0 + i64::from(g.cols);
             r1 = g.row0 + i64::from(g.rows);
         }
-        // The cells of the extreme coordinates bound every point's cell (`floor(v · inv)` is
-        // monotone in v): one vectorisable min/max pass instead of a floor a point.
+        // The cells of the extreme coordinates bound every point's cell (`floor(v · inv + ½)`
+        // is monotone in v): one vectorisable min/max pass instead of a floor a point.
         let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
         bounds(&points.floor, &mut lo, &mut hi);
         bounds(&points.obstacle, &mut lo, &mut hi);
         if lo[0] <= hi[0] && lo[1] <= hi[1] {
-            c0 = c0.min(floor_i64(f64::from(lo[0]) * inv));
-            r0 = r0.min(floor_i64(f64::from(lo[1]) * inv));
-            c1 = c1.max(floor_i64(f64::from(hi[0]) * inv) + 1);
-            r1 = r1.max(floor_i64(f64::from(hi[1]) * inv) + 1);
+            c0 = c0.min(floor_i64(f64::from(lo[0]) * inv + HALF_CELL));
+            r0 = r0.min(floor_i64(f64::from(lo[1]) * inv + HALF_CELL));
+            c1 = c1.max(floor_i64(f64::from(hi[0]) * inv + HALF_CELL) + 1);
+            r1 = r1.max(floor_i64(f64::from(hi[1]) * inv + HALF_CELL) + 1);
         }
         if c0 == i64::MAX {
             return Ok(existing.cloned().unwrap_or(CountGrids {
@@ -267,9 +272,12 @@ impl CountGrids {
                 out.obstacle[dst..dst + fw].copy_from_slice(&e.obstacle[src..src + fw]);
             }
         }
+        // Cell c of k-times finer cells covers [(c − ½k)·cell_m / k, …): the coarse cell's
+        // corner, ½k a whole number (k is 1 or the even subdivision).
         let index = |p: &[f32; 2], k: i64, width: usize| {
-            let c = floor_i64(f64::from(p[0]) * inv * k as f64) - c0 * k;
-            let r = floor_i64(f64::from(p[1]) * inv * k as f64) - r0 * k;
+            let half = HALF_CELL * k as f64;
+            let c = floor_i64(f64::from(p[0]) * inv * k as f64 + half) - c0 * k;
+            let r = floor_i64(f64::from(p[1]) * inv * k as f64 + half) - r0 * k;
             (r.max(0) as usize * width + c.max(0) as usize)
                 .min(width * rows as usize * k as usize - 1)
         };
@@ -437,8 +445,8 @@ mod tests {
     #[test]
     fn counts_accumulate_on_a_growing_aligned_grid() {
         let pts = ProjectedPoints {
-            floor: vec![[0.05, 0.05], [0.05, 0.06]],
-            obstacle: vec![[0.25, 0.05]],
+            floor: vec![[0.0, 0.0], [0.0, 0.01]],
+            obstacle: vec![[0.2, 0.0]],
         };
         let a = CountGrids::accumulate(None, &pts, 0.1).unwrap();
         assert_eq!(
@@ -451,7 +459,7 @@ mod tests {
         assert_eq!(a.obstacle.iter().map(|&v| u32::from(v)).sum::<u32>(), 1);
         assert_eq!(a.obstacle[6 + 5], 1);
         let more = ProjectedPoints {
-            floor: vec![[-0.15, 0.15]],
+            floor: vec![[-0.2, 0.1]],
             obstacle: vec![],
         };
         let b = CountGrids::accumulate(Some(&a), &more, 0.5).unwrap();

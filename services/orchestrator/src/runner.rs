@@ -20,6 +20,7 @@ use tpmddn_bench::measures::DEFAULT_SUCCESS_DISTANCE_M;
 use tpmddn_bench::picture::trajectory_picture;
 use tpmddn_bench::record::EpisodeRecord;
 use tpmddn_core::decision::{ReasonerSpec, ReasonerUsage};
+use tpmddn_core::memory::TargetMemoryEntry;
 use tpmddn_core::perception::{GROUND_TRUTH_SEGMENTER, MappingSettings, NOISY_SEGMENTER};
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::AgentConfig;
@@ -247,69 +248,10 @@ impl Executor {
         Ok((house, None))
     }
 
-    /// The agent settings of `spec`'s method.
+    /// The agent settings of `spec`'s method ([`agent_settings`] under this executor's run
+    /// prefix).
     pub fn agent_settings(&self, spec: &RunSpec, repeat: u32) -> AgentSettings {
-        let success_distance_m = spec
-            .success_distance_m
-            .unwrap_or(DEFAULT_SUCCESS_DISTANCE_M);
-        let mut planner = spec.planner;
-        // Plans end where a Done counts: within ε_dis, less the last move's rounding.
-        planner.goal_radius_m = tpmddn_core::planning::goal_radius_for(success_distance_m);
-        let mut status_mllm = true;
-        let mut segmenter = spec.segmenter.clone();
-        let variant = match spec.method {
-            Method::InstructNavLike => {
-                planner.block_correct = false;
-                planner.beyond_correct = false;
-                status_mllm = false;
-                Variant::InstructNavLike
-            }
-            Method::MoDdnLike => {
-                status_mllm = false;
-                Variant::MoDdnLike
-            }
-            Method::DdnLike => {
-                status_mllm = false;
-                Variant::DdnLike
-            }
-            Method::AwmNoBlock => {
-                planner.block_correct = false;
-                Variant::Awm
-            }
-            Method::AwmNoBeyond => {
-                planner.beyond_correct = false;
-                Variant::Awm
-            }
-            Method::AwmNoStatus => {
-                status_mllm = false;
-                Variant::Awm
-            }
-            Method::AwmNoisy => {
-                if segmenter.is_empty() {
-                    segmenter = NOISY_SEGMENTER.to_string();
-                }
-                Variant::Awm
-            }
-            Method::Awm | Method::Random | Method::Oracle => Variant::Awm,
-        };
-        AgentSettings {
-            variant,
-            planner,
-            mapping: MappingSettings {
-                segmenter,
-                ..MappingSettings::default()
-            },
-            reasoner: ReasonerSpec {
-                backend: spec.reasoner_backend.clone(),
-                ..ReasonerSpec::default()
-            },
-            n_tolerance: spec.n_tolerance,
-            status_mllm,
-            fast_radius_m: success_distance_m,
-            episode_prefix: format!("{}{}/", self.run_prefix, spec.method.name()),
-            seed: spec.seed ^ u64::from(repeat).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-            ..AgentSettings::default()
-        }
+        agent_settings(spec, repeat, &self.run_prefix)
     }
 
     fn evaluator(&self, spec: &RunSpec) -> Result<Evaluator, CoreError> {
@@ -375,7 +317,7 @@ impl Executor {
                     .run_episode(&mut agent, episode, repeat)
                     .await
                     .map_err(bench_error)?;
-                let steps = agent.steps;
+                let steps = world_steps(&agent.steps, [episode.start_pose.x, episode.start_pose.z]);
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
@@ -400,13 +342,25 @@ impl Executor {
                     .map_err(bench_error)?;
                 record.agent = spec.method.name().to_string();
                 let log = agent.log();
+                // The agent senses poses relative to the start; the API shows the world's.
+                let origin = [episode.start_pose.x, episode.start_pose.z];
                 Ok(EpisodeOutcome {
                     run: EpisodeRun {
                         record,
                         subtasks: log.subtasks().to_vec(),
-                        steps: log.steps().to_vec(),
+                        steps: world_steps(log.steps(), origin),
                         status_events: log.judgements().to_vec(),
-                        targets: log.targets().to_vec(),
+                        targets: log
+                            .targets()
+                            .iter()
+                            .map(|t| TargetMemoryEntry {
+                                position_xz: [
+                                    t.position_xz[0] + origin[0],
+                                    t.position_xz[1] + origin[1],
+                                ],
+                                ..t.clone()
+                            })
+                            .collect(),
                         usage: log.usage().clone(),
                         slow_tempo_s: log.stats().slow_s,
                         fast_tempo_s: log.stats().fast_s,
@@ -416,6 +370,18 @@ impl Executor {
             }
         }
     }
+}
+
+/// `steps` as sensed (poses relative to the start, whose world floor point is `origin_xz`), in
+/// the world frame.
+fn world_steps(steps: &[StepRecord], origin_xz: [f64; 2]) -> Vec<StepRecord> {
+    steps
+        .iter()
+        .map(|s| StepRecord {
+            pose: s.pose.from_relative(origin_xz),
+            ..*s
+        })
+        .collect()
 }
 
 /// Wraps a reference agent to keep its trajectory (every action with its feedback and pose).
@@ -603,5 +569,71 @@ impl RunExecutor for Executor {
             &run.targets,
             max_side_px,
         )
+    }
+}
+
+/// The agent settings of `spec`'s method for its `repeat`-th run, episodes named under
+/// `run_prefix` in the memory bank.
+pub fn agent_settings(spec: &RunSpec, repeat: u32, run_prefix: &str) -> AgentSettings {
+    let success_distance_m = spec
+        .success_distance_m
+        .unwrap_or(DEFAULT_SUCCESS_DISTANCE_M);
+    let mut planner = spec.planner;
+    // Plans end where a Done counts: within ε_dis, less the last move's rounding.
+    planner.goal_radius_m = tpmddn_core::planning::goal_radius_for(success_distance_m);
+    let mut status_mllm = true;
+    let mut segmenter = spec.segmenter.clone();
+    let variant = match spec.method {
+        Method::InstructNavLike => {
+            planner.block_correct = false;
+            planner.beyond_correct = false;
+            status_mllm = false;
+            Variant::InstructNavLike
+        }
+        Method::MoDdnLike => {
+            status_mllm = false;
+            Variant::MoDdnLike
+        }
+        Method::DdnLike => {
+            status_mllm = false;
+            Variant::DdnLike
+        }
+        Method::AwmNoBlock => {
+            planner.block_correct = false;
+            Variant::Awm
+        }
+        Method::AwmNoBeyond => {
+            planner.beyond_correct = false;
+            Variant::Awm
+        }
+        Method::AwmNoStatus => {
+            status_mllm = false;
+            Variant::Awm
+        }
+        Method::AwmNoisy => {
+            if segmenter.is_empty() {
+                segmenter = NOISY_SEGMENTER.to_string();
+            }
+            Variant::Awm
+        }
+        Method::Awm | Method::Random | Method::Oracle => Variant::Awm,
+    };
+    AgentSettings {
+        variant,
+        planner,
+        mapping: MappingSettings {
+            segmenter,
+            ..MappingSettings::default()
+        },
+        reasoner: ReasonerSpec {
+            backend: spec.reasoner_backend.clone(),
+            ..ReasonerSpec::default()
+        },
+        n_tolerance: spec.n_tolerance,
+        status_mllm,
+        fast_radius_m: success_distance_m,
+        episode_prefix: format!("{}{}/", run_prefix, spec.method.name()),
+        seed: spec.seed ^ u64::from(repeat).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        ..AgentSettings::default()
     }
 }

@@ -4,6 +4,7 @@
 //! gives the binary's path only to its own package's tests, so these stay here; the tests
 //! across services are the workspace's `tests/end_to_end`.
 
+mod arena_run;
 mod bench_cli;
 mod common;
 mod deploy_files;
