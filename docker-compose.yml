@@ -1,7 +1,9 @@
 # AWMSystem as one container per service against one Postgres memory bank.
 #
 #   docker compose up --build          # the episodes API on http://127.0.0.1:8080 (gRPC :50055),
-#                                      # the leaderboard on http://127.0.0.1:8081 (gRPC :50056)
+#                                      # the leaderboard on http://127.0.0.1:8081 (gRPC :50056),
+#                                      # the Arena on 127.0.0.1:50058 (gRPC; participants:
+#                                      # docker compose exec arena tpmddn participants add NAME)
 #
 # Every service runs the same image (Dockerfile: `tpmddn` + the embedded reasoner's model) as
 # `tpmddn serve <service>`; settings are TPMDDN_* environment variables (`tpmddn serve <service>
@@ -179,6 +181,37 @@ services:
         condition: service_healthy
     healthcheck:
       test: ["CMD", "tpmddn", "health", "--addr", "127.0.0.1:50056", "--service", "tpmddn.v1.Leaderboard"]
+      interval: 5s
+      timeout: 5s
+      retries: 12
+      start_period: 5s
+    restart: unless-stopped
+
+  arena:
+    build: *tpmddn-build
+    image: tpmddn:${TPMDDN_TAG:-latest}
+    # Outside agents play the dataset's splits here over one gRPC stream each, seeing only their
+    # sensors; episodes run in the simulator's trusted listener and are scored there.
+    command:
+      - serve
+      - arena
+      - --listen
+      - 0.0.0.0:50058
+      - --simulator
+      - http://simulator:50057
+    environment:
+      TPMDDN_LOG: info
+      TPMDDN_DATABASE_URL: postgres://tpmddn:${POSTGRES_PASSWORD:-tpmddn}@postgres:5432/tpmddn
+      TPMDDN_METRICS_LISTEN: 0.0.0.0:9090
+    ports:
+      - "50058:50058"
+    depends_on:
+      postgres:
+        condition: service_healthy
+      simulator:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "tpmddn", "health", "--addr", "127.0.0.1:50058", "--service", "tpmddn.v1.Arena"]
       interval: 5s
       timeout: 5s
       retries: 12

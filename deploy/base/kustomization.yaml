@@ -18,6 +18,7 @@ resources:
   - decision.yaml
   - orchestrator.yaml
   - leaderboard.yaml
+  - arena.yaml
 images:
   - name: tpmddn
     newTag: latest

@@ -93,7 +93,7 @@ spec:
               memory: 2Gi
 ---
 # Ground truth stays in the cluster's trusted callers: the trusted listener (grpc-trusted, 50057)
-# admits only the orchestrator's and the leaderboard's pods; the agent listener (grpc, 50051,
+# admits only the evaluators' pods (orchestrator, leaderboard, arena); the agent listener (grpc, 50051,
 # also the kubelet's probes) and metrics admit any source. Needs a CNI that enforces
 # NetworkPolicies (Calico, Cilium, ...); without one it is ignored and the trusted port is as
 # reachable as the others.
@@ -118,5 +118,8 @@ spec:
         - podSelector:
             matchLabels:
               app.kubernetes.io/name: leaderboard
+        - podSelector:
+            matchLabels:
+              app.kubernetes.io/name: arena
       ports:
         - port: grpc-trusted

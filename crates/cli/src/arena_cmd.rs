@@ -29,7 +29,7 @@ const MAX_EPISODES: usize = 10_000;
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// The Arena (`http://HOST:PORT` or `HOST:PORT`).
-    #[arg(long, default_value = "http://127.0.0.1:50057")]
+    #[arg(long, default_value = "http://127.0.0.1:50058")]
     server: String,
     /// The participant's bearer token (`tpmddn participants add`).
     #[arg(long, env = "TPMDDN_TOKEN", hide_env_values = true)]

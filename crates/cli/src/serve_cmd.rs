@@ -319,7 +319,7 @@ async fn serve_leaderboard(args: LeaderboardArgs, ctx: &Serving) -> anyhow::Resu
 pub struct ArenaArgs {
     /// gRPC address to listen on (`host:port`; port 0 picks a free one, printed on stdout as
     /// `arena listening on ADDR`).
-    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50057")]
+    #[arg(long, env = "TPMDDN_LISTEN", default_value = "127.0.0.1:50058")]
     listen: String,
     /// The simulator service episodes are played in (`http://host:port`, its trusted
     /// listener); unset: a simulator in process.

@@ -26,13 +26,14 @@ use serde_norway::Value;
 
 /// The services of AWMSystem and the benchmark that the deployment files run (Postgres
 /// aside).
-const SERVICES: [&str; 6] = [
+const SERVICES: [&str; 7] = [
     "simulator",
     "mapping",
     "planner",
     "decision",
     "orchestrator",
     "leaderboard",
+    "arena",
 ];
 
 fn root() -> PathBuf {
@@ -795,7 +796,7 @@ fn the_evaluators_call_the_simulators_trusted_listener_and_only_they_may() {
         }
         assert_eq!(
             callers,
-            BTreeSet::from(["leaderboard", "orchestrator"]),
+            BTreeSet::from(["arena", "leaderboard", "orchestrator"]),
             "{}",
             sim.origin
         );
@@ -852,7 +853,7 @@ fn the_evaluators_call_the_simulators_trusted_listener_and_only_they_may() {
     assert!(open_ports.contains("grpc") && open_ports.contains("metrics"));
     assert_eq!(
         trusted_from,
-        BTreeSet::from(["leaderboard".to_string(), "orchestrator".to_string()])
+        BTreeSet::from(["arena", "leaderboard", "orchestrator"].map(String::from))
     );
 }
 
