@@ -73,7 +73,10 @@ async fn awm_through_the_arena_plays_and_scores_as_awm_in_process() {
     // Through the Arena, the method's services over a bank of their own.
     let entrant_services = services(sqlite_url(&dir, "entrant.db"), model_dir.clone()).await;
     let entrant_bank: Arc<dyn MemoryBank> = entrant_services.bank.clone();
-    let mut agent = entrant_agent(&spec, entrant_services).expect("the awm agent");
+    // Two episodes at once, each played by an agent of its own.
+    let agents = (0..2)
+        .map(|_| entrant_agent(&spec, entrant_services.clone()).expect("an awm agent"))
+        .collect();
     let mut client = arena_client(&address).await.expect("connects");
     let mut started = None;
     let played = enter(
@@ -85,7 +88,7 @@ async fn awm_through_the_arena_plays_and_scores_as_awm_in_process() {
             agent_name: "awm".into(),
             ..Default::default()
         },
-        agent.as_mut(),
+        agents,
         &mut |ev| started = Some(ev.evaluation_id.clone()),
         &mut |_| {},
     )
@@ -122,7 +125,7 @@ async fn awm_through_the_arena_plays_and_scores_as_awm_in_process() {
         "bench/",
     );
     let mut found = 0;
-    for (id, through) in ids.iter().zip(&played.records) {
+    for id in &ids {
         let bench = executor
             .run_one(&spec, id, 0, None)
             .await
@@ -130,7 +133,11 @@ async fn awm_through_the_arena_plays_and_scores_as_awm_in_process() {
             .run
             .record;
         assert!(bench.error.is_none(), "{id}: {:?}", bench.error);
-        assert_eq!(through.episode_id, *id);
+        let through = played
+            .records
+            .iter()
+            .find(|r| r.episode_id == *id)
+            .expect("the Arena sent its record");
         let arena = stored
             .iter()
             .find(|e| e.episode_id == *id)

@@ -1,6 +1,7 @@
 //! A built-in method entering the Arena by the door every outside agent takes (`tpmddn arena
 //! run`): the method's agent, wired to its services as `tpmddn bench` wires it, plays an
 //! evaluation through [`tpmddn_arena::client::play`], so it senses only what the Arena sends.
+//! Several agents of the method (one per episode played at once) share its services.
 
 use tonic::transport::{Channel, Endpoint};
 use tpmddn_arena::client::{Played, authorized, play};
@@ -53,21 +54,23 @@ pub async fn arena_client(server: &str) -> Result<ArenaClient<Channel>, CoreErro
         .max_encoding_message_size(tpmddn_proto::MAX_MESSAGE_BYTES))
 }
 
-/// Starts the evaluation `request` as the participant of `token` and plays it with `agent`
-/// (one episode at a time); `on_start` sees the evaluation once started, `on_record` each
-/// episode's record as it ends.
+/// Starts the evaluation `request` as the participant of `token` and plays it with `agents`,
+/// as many episodes at once as there are agents; `on_start` sees the evaluation once started,
+/// `on_record` each episode's record as it ends.
 pub async fn enter(
     client: &mut ArenaClient<Channel>,
     token: &str,
     request: pb::StartEvaluationRequest,
-    agent: &mut dyn Agent,
+    agents: Vec<Box<dyn Agent>>,
     on_start: &mut (dyn FnMut(&pb::Evaluation) + Send),
     on_record: &mut (dyn FnMut(&pb::EpisodeRecord) + Send),
 ) -> Result<Played, CoreError> {
+    let concurrency =
+        u32::try_from(agents.len()).map_err(|_| CoreError::invalid_argument("agents: too many"))?;
     let evaluation = client
         .start_evaluation(authorized(
             pb::StartEvaluationRequest {
-                concurrency: 1,
+                concurrency,
                 ..request
             },
             token,
@@ -76,5 +79,6 @@ pub async fn enter(
         .map_err(|s| error_from_status(&s))?
         .into_inner();
     on_start(&evaluation);
-    play(client, token, &evaluation, agent, on_record).await
+    let (played, _agents) = play(client, token, &evaluation, agents, on_record).await?;
+    Ok(played)
 }

@@ -53,6 +53,9 @@ pub struct RunArgs {
     /// The agent's name on the records (default the method's).
     #[arg(long)]
     agent_name: Option<String>,
+    /// Episodes played at once (1 to 16), each by an agent of its own on the shared services.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
+    concurrency: u32,
     /// The method's seed (as `tpmddn bench --seed`).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -111,7 +114,9 @@ fn run_method(args: RunArgs) -> anyhow::Result<()> {
         let services = local_services(&config).await.with_context(|| {
             format!("starting the method's services over {}", args.database_url)
         })?;
-        let mut agent = entrant_agent(&spec, services)?;
+        let agents = (0..args.concurrency)
+            .map(|_| entrant_agent(&spec, services.clone()))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut client = arena_client(&args.server).await?;
         let request = pb::StartEvaluationRequest {
             phase: args.phase.clone(),
@@ -121,7 +126,7 @@ fn run_method(args: RunArgs) -> anyhow::Result<()> {
                 .agent_name
                 .clone()
                 .unwrap_or_else(|| args.method.name().to_string()),
-            concurrency: 1,
+            concurrency: args.concurrency,
         };
         let bar = ProgressBar::hidden();
         if !args.json {
@@ -134,7 +139,7 @@ fn run_method(args: RunArgs) -> anyhow::Result<()> {
             &mut client,
             &args.token,
             request,
-            agent.as_mut(),
+            agents,
             &mut |ev| {
                 bar.set_length(u64::from(ev.episodes_total));
                 bar.set_message(ev.evaluation_id.clone());

@@ -3,14 +3,15 @@
 //! only what the Arena sends: the instruction, frames and poses relative to the start, each
 //! action's feedback, panoramas on request.
 
+use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
 
 use async_trait::async_trait;
 use tokio::sync::{Mutex, mpsc};
 use tokio_stream::wrappers::ReceiverStream;
+use tonic::Request;
 use tonic::metadata::MetadataValue;
 use tonic::transport::Channel;
-use tonic::{Request, Streaming};
 use tpmddn_bench::agents::{Agent, AgentTask, Sensors};
 use tpmddn_bench::episode::{Episode, EpisodeHouse};
 use tpmddn_bench::error::BenchError;
@@ -48,17 +49,19 @@ pub struct Played {
     pub records: Vec<pb::EpisodeRecord>,
 }
 
-/// The stream's two ends, shared by the play loop and the agent's sensors.
-struct Wire {
-    inbound: Streaming<pb::ArenaMessage>,
+/// One slot's inbound messages: the begin, observations, panoramas and end of the episodes the
+/// play loop hands it, in the order they arrived.
+struct SlotInbound {
+    messages: mpsc::UnboundedReceiver<pb::ArenaMessage>,
     /// Messages that arrived while a panorama was awaited.
-    early: std::collections::VecDeque<pb::ArenaMessage>,
+    early: VecDeque<pb::ArenaMessage>,
 }
 
-/// The Arena as the [`Simulator`] under an agent's [`Sensors`]: the current frame is the last
-/// observation's, a panorama is a LookAround; nothing else is offered (no ground truth).
+/// The Arena as the [`Simulator`] under one slot's agent's [`Sensors`]: the current frame is
+/// the last observation's, a panorama is a LookAround; nothing else is offered (no ground
+/// truth).
 struct ArenaSensors {
-    wire: Mutex<Wire>,
+    inbound: Mutex<SlotInbound>,
     outbound: mpsc::Sender<pb::AgentMessage>,
     sensors: pb::SensorSpec,
     current: std::sync::Mutex<Option<(String, u32, Frame)>>,
@@ -76,15 +79,13 @@ fn closed() -> CoreError {
 }
 
 impl ArenaSensors {
-    async fn next(&self) -> Result<Option<pb::ArenaMessage>, CoreError> {
-        let mut wire = self.wire.lock().await;
-        if let Some(m) = wire.early.pop_front() {
-            return Ok(Some(m));
+    /// The slot's next message; `None` once the play loop is done with the slot.
+    async fn next(&self) -> Option<pb::ArenaMessage> {
+        let mut inbound = self.inbound.lock().await;
+        match inbound.early.pop_front() {
+            Some(m) => Some(m),
+            None => inbound.messages.recv().await,
         }
-        wire.inbound
-            .message()
-            .await
-            .map_err(|s| error_from_status(&s))
     }
 
     async fn send(&self, message: agent_message::Message) -> Result<(), CoreError> {
@@ -126,14 +127,9 @@ impl Simulator for ArenaSensors {
             step,
         }))
         .await?;
-        let mut wire = self.wire.lock().await;
+        let mut inbound = self.inbound.lock().await;
         loop {
-            let m = wire
-                .inbound
-                .message()
-                .await
-                .map_err(|s| error_from_status(&s))?
-                .ok_or_else(closed)?;
+            let m = inbound.messages.recv().await.ok_or_else(closed)?;
             match m.message {
                 Some(arena_message::Message::Panorama(p)) if p.episode_id == episode_id => {
                     return p
@@ -143,7 +139,7 @@ impl Simulator for ArenaSensors {
                         .map(|(i, v)| frame_of(v, &self.sensors, &format!("panorama.views[{i}]")))
                         .collect();
                 }
-                _ => wire.early.push_back(m),
+                _ => inbound.early.push_back(m),
             }
         }
     }
@@ -193,20 +189,24 @@ fn agent_error(e: BenchError) -> CoreError {
     }
 }
 
-/// Plays evaluation `evaluation` (started with concurrency 1) with `agent`, over `client`
-/// with `token`; `on_record` sees each episode's record as it ends.
+/// Plays evaluation `evaluation` with `agents`, one episode at a time each (start the
+/// evaluation with a concurrency of at most `agents.len()`), over `client` with `token`;
+/// `on_record` sees each episode's record as it ends. Each agent plays in a task of its own,
+/// so agents run in parallel; they are given back with what the evaluation gave.
 pub async fn play(
     client: &mut ArenaClient<Channel>,
     token: &str,
     evaluation: &pb::Evaluation,
-    agent: &mut dyn Agent,
+    agents: Vec<Box<dyn Agent>>,
     on_record: &mut (dyn FnMut(&pb::EpisodeRecord) + Send),
-) -> Result<Played, CoreError> {
+) -> Result<(Played, Vec<Box<dyn Agent>>), CoreError> {
+    if agents.is_empty() {
+        return Err(CoreError::invalid_argument("agents: at least one"));
+    }
     let sensors_spec = evaluation
         .sensors
         .ok_or_else(|| CoreError::internal("the evaluation names no sensors"))?;
-    let config = agent_config_of(&sensors_spec);
-    let (outbound, rx) = mpsc::channel(4);
+    let (outbound, rx) = mpsc::channel(4 + agents.len());
     outbound
         .send(pb::AgentMessage {
             message: Some(agent_message::Message::Attach(pb::Attach {
@@ -215,26 +215,140 @@ pub async fn play(
         })
         .await
         .map_err(|_| closed())?;
-    let inbound = client
+    let mut inbound = client
         .play(authorized(ReceiverStream::new(rx), token)?)
         .await
         .map_err(|s| error_from_status(&s))?
         .into_inner();
-    let link = Arc::new(ArenaSensors {
-        wire: Mutex::new(Wire {
-            inbound,
-            early: Default::default(),
-        }),
-        outbound,
-        sensors: sensors_spec,
-        current: std::sync::Mutex::new(None),
-    });
-    let sim: &dyn Simulator = link.as_ref();
+    // One task a slot, fed the messages of the episodes it plays.
+    let mut slots = Vec::with_capacity(agents.len());
+    let mut tasks = tokio::task::JoinSet::new();
+    for (slot, agent) in agents.into_iter().enumerate() {
+        let (tx, messages) = mpsc::unbounded_channel();
+        let sensors = Arc::new(ArenaSensors {
+            inbound: Mutex::new(SlotInbound {
+                messages,
+                early: VecDeque::new(),
+            }),
+            outbound: outbound.clone(),
+            sensors: sensors_spec,
+            current: std::sync::Mutex::new(None),
+        });
+        let split = evaluation.split.clone();
+        tasks.spawn(async move { (slot, play_slot(agent, sensors, &split).await) });
+        slots.push(Some(tx));
+    }
+    drop(outbound);
+    let mut playing: HashMap<String, usize> = HashMap::new();
+    let mut free: Vec<usize> = (0..slots.len()).rev().collect();
     let mut records = Vec::new();
+    let routed: Result<pb::Evaluation, CoreError> = loop {
+        let message = tokio::select! {
+            m = inbound.message() => match m {
+                Ok(Some(m)) => m,
+                Ok(None) => break Err(closed()),
+                Err(s) => break Err(error_from_status(&s)),
+            },
+            // A slot that ends early failed: stop the evaluation's play with its error.
+            Some(done) = tasks.join_next() => {
+                break Err(slot_failure(done));
+            }
+        };
+        let (episode_id, ends) = match &message.message {
+            Some(arena_message::Message::Begin(b)) => (b.episode_id.clone(), false),
+            Some(arena_message::Message::Observation(o)) => (o.episode_id.clone(), false),
+            Some(arena_message::Message::Panorama(p)) => (p.episode_id.clone(), false),
+            Some(arena_message::Message::End(e)) => {
+                if let Some(r) = &e.record {
+                    on_record(r);
+                    records.push(r.clone());
+                }
+                (e.episode_id.clone(), true)
+            }
+            Some(arena_message::Message::EvaluationEnd(end)) => {
+                break end.evaluation.clone().ok_or_else(|| {
+                    CoreError::internal("an evaluation end without its evaluation")
+                });
+            }
+            None => continue,
+        };
+        let slot = match playing.get(&episode_id) {
+            Some(&slot) => slot,
+            None if matches!(message.message, Some(arena_message::Message::Begin(_))) => {
+                let Some(slot) = free.pop() else {
+                    break Err(CoreError::invalid_argument(format!(
+                        "the evaluation plays more episodes at once than the {} agents given",
+                        slots.len()
+                    )));
+                };
+                playing.insert(episode_id.clone(), slot);
+                slot
+            }
+            // An end without a begin on this stream (a resume): nothing to hand on.
+            None => continue,
+        };
+        if ends {
+            playing.remove(&episode_id);
+            free.push(slot);
+        }
+        if let Some(tx) = &slots[slot]
+            && tx.send(message).is_err()
+        {
+            slots[slot] = None;
+        }
+    };
+    // The slots end once their messages do; their agents come back.
+    slots.clear();
+    let mut agents: Vec<Option<Box<dyn Agent>>> = Vec::new();
+    let mut failure = None;
+    while let Some(done) = tasks.join_next().await {
+        match done {
+            Ok((slot, Ok(agent))) => {
+                if agents.len() <= slot {
+                    agents.resize_with(slot + 1, || None);
+                }
+                agents[slot] = Some(agent);
+            }
+            other => failure = failure.or(Some(slot_failure(other))),
+        }
+    }
+    let evaluation = routed?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    Ok((
+        Played {
+            evaluation,
+            records,
+        },
+        agents.into_iter().flatten().collect(),
+    ))
+}
+
+type SlotResult = Result<(usize, Result<Box<dyn Agent>, CoreError>), tokio::task::JoinError>;
+
+/// Why a slot's task ended before the evaluation did.
+fn slot_failure(done: SlotResult) -> CoreError {
+    match done {
+        Ok((slot, Err(e))) => CoreError::new(e.kind, format!("agent {slot}: {}", e.message)),
+        Ok((slot, Ok(_))) => CoreError::internal(format!("agent {slot} stopped early")),
+        Err(e) => CoreError::internal(format!("an agent's task failed: {e}")),
+    }
+}
+
+/// Plays the episodes the play loop hands `sensors` with `agent`, until it hands no more.
+async fn play_slot(
+    mut agent: Box<dyn Agent>,
+    link: Arc<ArenaSensors>,
+    split: &str,
+) -> Result<Box<dyn Agent>, CoreError> {
+    let sensors_spec = link.sensors;
+    let config = agent_config_of(&sensors_spec);
+    let sim: &dyn Simulator = link.as_ref();
     let mut begin: Option<pb::EpisodeBegin> = None;
     let mut episode: Option<Episode> = None;
     let mut sensors: Option<Sensors<'_>> = None;
-    while let Some(message) = link.next().await? {
+    while let Some(message) = link.next().await {
         match message.message {
             Some(arena_message::Message::Begin(b)) => {
                 begin = Some(b);
@@ -262,7 +376,7 @@ pub async fn play(
                         .ok_or_else(|| {
                             CoreError::internal("an observation before its episode began")
                         })?;
-                    let ep = episode.insert(blind_episode(b, &evaluation.split, pose));
+                    let ep = episode.insert(blind_episode(b, split, pose));
                     let task = AgentTask {
                         episode: ep,
                         instruction: &b.instruction,
@@ -304,27 +418,14 @@ pub async fn play(
                 };
                 link.send(agent_message::Message::Action(answer)).await?;
             }
-            Some(arena_message::Message::End(end)) => {
+            Some(arena_message::Message::End(_)) => {
                 if let Some(s) = sensors.as_ref() {
                     agent.finish(s).await.map_err(agent_error)?;
                 }
-                if let Some(r) = end.record {
-                    on_record(&r);
-                    records.push(r);
-                }
                 sensors = None;
             }
-            Some(arena_message::Message::EvaluationEnd(end)) => {
-                let evaluation = end.evaluation.ok_or_else(|| {
-                    CoreError::internal("an evaluation end without its evaluation")
-                })?;
-                return Ok(Played {
-                    evaluation,
-                    records,
-                });
-            }
-            Some(arena_message::Message::Panorama(_)) | None => {}
+            _ => {}
         }
     }
-    Err(closed())
+    Ok(agent)
 }

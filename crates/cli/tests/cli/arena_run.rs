@@ -1,5 +1,5 @@
 //! `tpmddn arena run` against `tpmddn serve arena` as processes: AWMSystem plays two val
-//! episodes as an Arena client and prints the aggregate as `tpmddn bench --json` does; a
+//! episodes at once as an Arena client and prints the aggregate as `tpmddn bench --json` does; a
 //! revoked token, an unknown episode and the oracle are refused with the reason.
 
 use std::path::Path;
@@ -65,7 +65,18 @@ fn awm_plays_through_the_arena_and_bad_requests_are_refused() {
         tpmddn(&args)
     };
 
-    let out = run(&["--method", "awm", "--episodes", "2", "--json"], &token);
+    let out = run(
+        &[
+            "--method",
+            "awm",
+            "--episodes",
+            "2",
+            "--concurrency",
+            "2",
+            "--json",
+        ],
+        &token,
+    );
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in ["sr", "isr", "ispl"] {
@@ -74,10 +85,11 @@ fn awm_plays_through_the_arena_and_bad_requests_are_refused() {
     }
     assert!(v["stl"].is_null() || v["stl"].as_f64().is_some(), "{v}");
     let episodes = v["episodes"].as_array().unwrap();
-    let ids: Vec<&str> = episodes
+    let mut ids: Vec<&str> = episodes
         .iter()
         .map(|e| e["episode_id"].as_str().unwrap())
         .collect();
+    ids.sort_unstable();
     assert_eq!(ids, ["val-0000", "val-0001"]);
     assert!(episodes.iter().all(|e| e["steps"].as_u64().unwrap() > 0));
     assert_eq!(v["participant"], "team");

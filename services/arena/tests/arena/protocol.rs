@@ -30,17 +30,17 @@ async fn an_agent_played_through_the_arena_scores_exactly_as_the_evaluator_score
     assert_eq!(evaluation.state, pb::EvaluationState::Running as i32);
     let sensors = evaluation.sensors.unwrap();
     assert!(sensors.semantic && sensors.panorama_views == 12 && sensors.width == 300);
-    let mut through_arena = RandomAgent::new(7);
     let mut seen = Vec::new();
-    let played = play(
+    let (played, agents) = play(
         &mut served.client,
         TOKEN,
         &evaluation,
-        &mut through_arena,
+        vec![Box::new(RandomAgent::new(7))],
         &mut |r| seen.push(r.episode_id.clone()),
     )
     .await
     .unwrap();
+    assert_eq!(agents.len(), 1, "the agent comes back");
     assert_eq!(seen, ids);
     assert_eq!(played.evaluation.state, pb::EvaluationState::Done as i32);
 
