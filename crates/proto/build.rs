@@ -42,6 +42,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         // A frame's pixel buffers decode as views into the received message (no copy).
         .bytes(".tpmddn.v1.Frame")
         .bytes(".tpmddn.v1.View")
+        // Prost's codec, reserving each message's length before encoding it (src/codec.rs).
+        .codec_path("crate::codec::ReservingCodec")
         .emit_rerun_if_changed(false)
         .compile_fds(fds)?;
     Ok(())

@@ -3,7 +3,7 @@
 //! evaluation through [`tpmddn_arena::client::play`], so it senses only what the Arena sends.
 //! Several agents of the method (one per episode played at once) share its services.
 
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::Channel;
 use tpmddn_arena::client::{Played, authorized, play};
 use tpmddn_bench::agents::{Agent, RandomAgent};
 use tpmddn_core::{CoreError, ErrorKind};
@@ -11,6 +11,7 @@ use tpmddn_orchestrator::Method;
 use tpmddn_orchestrator::agent::{Services, method_agent};
 use tpmddn_orchestrator::executor::RunSpec;
 use tpmddn_orchestrator::runner::agent_settings;
+use tpmddn_proto::client::grpc_endpoint;
 use tpmddn_proto::error_from_status;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::arena_client::ArenaClient;
@@ -34,16 +35,11 @@ pub fn entrant_agent(spec: &RunSpec, services: Services) -> Result<Box<dyn Agent
     }
 }
 
-/// A client of the Arena at `server` (`http://HOST:PORT`, or `HOST:PORT`).
+/// A client of the Arena at `server` (`http://HOST:PORT`, or `HOST:PORT`), with the HTTP/2
+/// settings of every client of the contract (`tpmddn_proto::client::grpc_endpoint`: flow-control
+/// windows sized for frames, TCP_NODELAY).
 pub async fn arena_client(server: &str) -> Result<ArenaClient<Channel>, CoreError> {
-    let url = if server.contains("://") {
-        server.to_string()
-    } else {
-        format!("http://{server}")
-    };
-    let endpoint = Endpoint::from_shared(url)
-        .map_err(|e| CoreError::invalid_argument(format!("server {server:?}: {e}")))?;
-    let channel = endpoint.connect().await.map_err(|e| {
+    let channel = grpc_endpoint(server)?.connect().await.map_err(|e| {
         CoreError::new(
             ErrorKind::Unavailable,
             format!("connecting to the Arena at {server}: {e}"),

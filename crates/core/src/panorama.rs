@@ -66,6 +66,19 @@ impl Panorama {
         }
     }
 
+    /// The frames, owned: taken without a copy when no clone of this panorama shares them.
+    pub fn into_frames(self) -> Result<Vec<Frame>, CoreError> {
+        self.frames()?;
+        match Arc::try_unwrap(self.frames) {
+            Ok(lock) => lock.into_inner().unwrap_or_else(|| Ok(Vec::new())),
+            Err(shared) => match shared.get() {
+                Some(Ok(frames)) => Ok(frames.clone()),
+                Some(Err(e)) => Err(e.clone()),
+                None => Ok(Vec::new()),
+            },
+        }
+    }
+
     /// The transport's form, when the panorama arrived as a `W` (for a transport of the same
     /// kind to pass on without decoding); `None` otherwise.
     pub fn wire<W: Any>(&self) -> Option<&W> {

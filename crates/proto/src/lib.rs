@@ -14,6 +14,7 @@
 //! * [`bounds`]: the bounds of every request of the mapping, decision, planner, policy and
 //!   detector services.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
+//! * [`codec`]: [`codec::ReservingCodec`], prost's codec reserving each message's length.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //! * [`serving`]: the guards every server sits behind (timeouts, caps on connections and
 //!   requests in flight with load shedding, message limits, per-token rate limits) and the
@@ -29,6 +30,7 @@
 pub mod bank;
 pub mod bounds;
 pub mod client;
+pub mod codec;
 pub mod convert;
 pub mod decision;
 pub mod detector;

@@ -248,10 +248,10 @@ impl Agent for RemoteAgent {
                 Answer::LookAround(_) => {
                     let panorama = sensors.panorama().await?;
                     let views = panorama
-                        .frames()
+                        .into_frames()
                         .map_err(BenchError::from)?
-                        .iter()
-                        .map(|f| view_of(f.clone(), self.semantic))
+                        .into_iter()
+                        .map(|f| view_of(f, self.semantic))
                         .collect();
                     self.link.expect_answer(&self.episode_id, sensors.steps);
                     self.deliver(pb::ArenaMessage {

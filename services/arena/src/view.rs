@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use tpmddn_core::scene::AgentConfig;
 use tpmddn_core::{AgentPose, CoreError, Frame, Intrinsics};
 use tpmddn_proto::convert::{
-    f32_from_le_bytes, f32_to_le_bytes, isometry_from_matrix, matrix_from_isometry,
-    u32_from_le_bytes, u32_to_le_bytes,
+    f32_from_le_bytes, f32_into_le_bytes, isometry_from_matrix, matrix_from_isometry,
+    u32_from_le_bytes, u32_into_le_bytes,
 };
 use tpmddn_proto::v1 as pb;
 
@@ -43,12 +43,13 @@ pub fn pose_from_wire(pose: Option<&pb::ArenaPose>, field: &str) -> Result<Agent
 }
 
 /// The view of `frame` (already in the start frame: [`Frame::relative_to`]); the segmentation
-/// is left out unless `semantic`. The RGB buffer moves into the view.
+/// is left out unless `semantic`. The image buffers move into the view (no copy on a
+/// little-endian machine).
 pub fn view_of(frame: Frame, semantic: bool) -> pb::View {
     pb::View {
-        depth_m: f32_to_le_bytes(&frame.depth_m).into(),
+        depth_m: f32_into_le_bytes(frame.depth_m),
         instance: if semantic {
-            u32_to_le_bytes(&frame.instance).into()
+            u32_into_le_bytes(frame.instance)
         } else {
             Default::default()
         },

@@ -73,6 +73,37 @@ pub fn u32_to_le_bytes(values: &[u32]) -> Vec<u8> {
     to_le_bytes(values, |v| v.to_le_bytes())
 }
 
+/// Values that own their buffer, seen as its bytes (little-endian machines only).
+struct OwnedLe<T>(Vec<T>);
+
+impl<T: bytemuck::Pod> AsRef<[u8]> for OwnedLe<T> {
+    fn as_ref(&self) -> &[u8] {
+        bytemuck::cast_slice(&self.0)
+    }
+}
+
+/// Little-endian bytes of `values`, taking their buffer: no copy on a little-endian machine.
+fn into_le_bytes<T: bytemuck::Pod + Send + 'static>(
+    values: Vec<T>,
+    to_le: impl Fn(&T) -> [u8; 4],
+) -> bytes::Bytes {
+    if cfg!(target_endian = "little") {
+        bytes::Bytes::from_owner(OwnedLe(values))
+    } else {
+        values.iter().flat_map(to_le).collect::<Vec<u8>>().into()
+    }
+}
+
+/// Little-endian bytes of f32 values, taking their buffer (no copy on a little-endian machine).
+pub fn f32_into_le_bytes(values: Vec<f32>) -> bytes::Bytes {
+    into_le_bytes(values, |v| v.to_le_bytes())
+}
+
+/// Little-endian bytes of u32 values, taking their buffer (no copy on a little-endian machine).
+pub fn u32_into_le_bytes(values: Vec<u32>) -> bytes::Bytes {
+    into_le_bytes(values, |v| v.to_le_bytes())
+}
+
 /// f32 values of little-endian bytes (a trailing partial value is ignored; callers check the
 /// length first).
 pub fn f32_from_le_bytes(bytes: &[u8]) -> Vec<f32> {

@@ -27,8 +27,8 @@ use tpmddn_core::CoreError;
 
 pub use actions::{action_from_wire, action_to_wire, feedback_from_wire, feedback_to_wire};
 pub use frames::{
-    f32_from_le_bytes, f32_to_le_bytes, frame_from_wire, frames_from_wire, u32_from_le_bytes,
-    u32_to_le_bytes,
+    f32_from_le_bytes, f32_into_le_bytes, f32_to_le_bytes, frame_from_wire, frames_from_wire,
+    u32_from_le_bytes, u32_into_le_bytes, u32_to_le_bytes,
 };
 pub use geometry::{isometry_from_matrix, matrix_from_isometry};
 pub use sessions::scene_source_from_wire;
