@@ -2,6 +2,7 @@
 //!
 //! Every setting can be given as a flag or as a `TPMDDN_*` environment variable (flags win).
 
+mod api_cmd;
 mod arena_cmd;
 mod bench_cmd;
 mod data_cmd;
@@ -67,6 +68,9 @@ enum Command {
     /// The Arena's participants: add one (prints its token once), revoke one, list them.
     #[command(subcommand)]
     Participants(participants_cmd::ParticipantsCommand),
+    /// The API's reference: write `docs/api/` from the protos' comments (`api reference`).
+    #[command(subcommand)]
+    Api(api_cmd::ApiCommand),
     /// The Arena's client: evaluate a built-in method as an outside agent (`arena run`).
     #[command(subcommand)]
     Arena(arena_cmd::ArenaCommand),
@@ -98,6 +102,7 @@ fn main() -> std::process::ExitCode {
         Command::Leaderboard(c) => leaderboard_cmd::run(c),
         Command::Participants(c) => participants_cmd::run(c),
         Command::Arena(c) => arena_cmd::run(c),
+        Command::Api(c) => api_cmd::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -14,6 +14,7 @@
 //! * [`bounds`]: the bounds of every request of the mapping, decision, planner, policy and
 //!   detector services.
 //! * [`client`]: [`grpc_endpoint`], the endpoint settings of every client.
+//! * [`reference`]: the API reference (`docs/api/`) written from the protos' comments.
 //! * [`codec`]: [`codec::ReservingCodec`], prost's codec reserving each message's length.
 //! * [`server`]: routers with gRPC health and reflection, and [`serve_simulator`].
 //! * [`serving`]: the guards every server sits behind (timeouts, caps on connections and
@@ -36,6 +37,7 @@ pub mod decision;
 pub mod detector;
 pub mod mapping;
 pub mod planner;
+pub mod reference;
 pub mod run_length;
 pub mod server;
 pub mod serving;

@@ -74,6 +74,7 @@ class ArenaServicer:
         evaluation while one is attached is FAILED_PRECONDITION; after a dropped stream, Play
         again within the phase's grace period resumes where it stopped (each running episode's
         EpisodeBegin and its last Observation are sent again).
+        buf:lint:ignore RPC_REQUEST_STANDARD_NAME a stream's messages: AgentMessage (attach, actions).
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

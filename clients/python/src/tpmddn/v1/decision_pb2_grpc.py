@@ -202,6 +202,7 @@ class StatusMllmServicer:
     def UpdateStatus(self, request, context):
         """(completed subtask, reason, status) = StatusMLLM(instruction, previous status, target
         memory, current frame); called when the fast policy outputs Done.
+        buf:lint:ignore RPC_REQUEST_STANDARD_NAME StatusRequest predates the rule; kept for clients.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

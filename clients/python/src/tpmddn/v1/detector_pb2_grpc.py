@@ -60,6 +60,7 @@ class DetectorServicer:
 
     def Describe(self, request, context):
         """What the detector is and which classes it knows.
+        buf:lint:ignore RPC_REQUEST_STANDARD_NAME named for the service it describes; kept for clients.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

@@ -84,6 +84,7 @@ class MappingServicer:
 
     def Reset(self, request, context):
         """Forgets the episode's object memory and grids.
+        buf:lint:ignore RPC_REQUEST_STANDARD_NAME ResetMapRequest predates the rule; kept for clients.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
