@@ -501,6 +501,22 @@ async fn rest_submit_events_get_list_trajectory_top_down_and_errors() {
         );
     }
 
+    // `/v1/runs/{id}` (GET) and `/v1/runs/{id}:cancel` (POST) share a route; a method a path
+    // does not serve is 405 with that path's own Allow, as the document lists them.
+    for (method, path, allow) in [
+        (reqwest::Method::OPTIONS, "/v1/runs/run-x", "GET,HEAD"),
+        (reqwest::Method::POST, "/v1/runs/run-x", "GET,HEAD"),
+        (reqwest::Method::OPTIONS, "/v1/runs/run-x:cancel", "POST"),
+    ] {
+        let r = http
+            .request(method.clone(), format!("{base}{path}"))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 405, "{method} {path}");
+        assert_eq!(r.headers()["allow"], allow, "{method} {path}");
+    }
+
     // Errors: JSON with the table's status.
     let check = |r: reqwest::Response, status: u16, code: &'static str| async move {
         assert_eq!(r.status(), status);

@@ -35,7 +35,6 @@ use axum::{Json, Router};
 use serde::{Deserialize, Serialize};
 use tokio_stream::StreamExt;
 use tokio_stream::wrappers::ReceiverStream;
-use tpmddn_core::CoreError;
 use tpmddn_core::runs::RunState;
 
 use tpmddn_api::{ApiError, JsonBody, no_such_route};
@@ -52,7 +51,12 @@ pub const OPENAPI_JSON: &str = include_str!("../../openapi.json");
 pub fn rest_router(manager: RunManager) -> Router {
     Router::new()
         .route("/v1/runs", post(submit).get(list))
-        .route("/v1/runs/{id}", get(get_run).post(run_action))
+        .route(
+            "/v1/runs/{id}",
+            get(get_run)
+                .post(run_action)
+                .fallback(run_method_not_allowed),
+        )
         .route("/v1/runs/{id}/cancel", post(cancel))
         .route("/v1/runs/{id}/events", get(events))
         .route(
@@ -150,13 +154,33 @@ async fn get_run(
 async fn run_action(
     State(manager): State<RunManager>,
     path: Result<Path<String>, PathRejection>,
-) -> Result<Json<RunView>, ApiError> {
+) -> Result<Response, ApiError> {
     let Path(id) = path.map_err(|e| ApiError::bad_request("path", e.body_text()))?;
     match id.strip_suffix(":cancel") {
-        Some(run_id) => Ok(Json(manager.cancel(run_id).await?)),
-        None => Err(ApiError(CoreError::not_found(format!(
-            "no action in {id:?}: POST /v1/runs/{{id}}:cancel"
-        )))),
+        Some(run_id) => Ok(Json(manager.cancel(run_id).await?).into_response()),
+        None => Ok(method_not_allowed(&id)),
+    }
+}
+
+/// `/v1/runs/{id}` (GET) and `/v1/runs/{id}:cancel` (POST) share one route: a method the path
+/// asked for does not serve is 405 with that path's own `Allow`.
+fn method_not_allowed(id: &str) -> Response {
+    let allow = if id.ends_with(":cancel") {
+        "POST"
+    } else {
+        "GET,HEAD"
+    };
+    (
+        axum::http::StatusCode::METHOD_NOT_ALLOWED,
+        [(header::ALLOW, allow)],
+    )
+        .into_response()
+}
+
+async fn run_method_not_allowed(path: Result<Path<String>, PathRejection>) -> Response {
+    match path {
+        Ok(Path(id)) => method_not_allowed(&id),
+        Err(e) => ApiError::bad_request("path", e.body_text()).into_response(),
     }
 }
 
