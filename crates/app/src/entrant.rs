@@ -51,7 +51,7 @@ pub async fn arena_client(server: &str) -> Result<ArenaClient<Channel>, CoreErro
 }
 
 /// Starts the evaluation `request` as the participant of `token` and plays it with `agents`,
-/// as many episodes at once as there are agents; `on_start` sees the evaluation once started,
+/// as many episodes at once as there are agents, asking for run-length coded views; `on_start` sees the evaluation once started,
 /// `on_record` each episode's record as it ends.
 pub async fn enter(
     client: &mut ArenaClient<Channel>,
@@ -67,6 +67,8 @@ pub async fn enter(
         .start_evaluation(authorized(
             pb::StartEvaluationRequest {
                 concurrency,
+                // The views' frames are decoded here (`tpmddn_arena::view::frame_of`).
+                run_length: true,
                 ..request
             },
             token,

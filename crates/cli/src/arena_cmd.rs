@@ -127,6 +127,7 @@ fn run_method(args: RunArgs) -> anyhow::Result<()> {
                 .clone()
                 .unwrap_or_else(|| args.method.name().to_string()),
             concurrency: args.concurrency,
+            ..Default::default()
         };
         let bar = ProgressBar::hidden();
         if !args.json {

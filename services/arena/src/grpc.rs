@@ -85,6 +85,7 @@ impl Arena for ArenaGrpc {
                     episode_ids: r.episode_ids,
                     agent_name: r.agent_name,
                     concurrency: r.concurrency,
+                    run_length: r.run_length,
                 },
             )
             .await

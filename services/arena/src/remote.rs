@@ -29,6 +29,7 @@ pub struct RemoteAgent {
     name: String,
     index: u32,
     semantic: bool,
+    run_length: bool,
     look_around: bool,
     deadline: Duration,
     episode_id: String,
@@ -47,6 +48,7 @@ impl RemoteAgent {
             name: name.to_string(),
             index,
             semantic: sensors.semantic,
+            run_length: sensors.run_length,
             look_around: sensors.panorama_views > 0,
             deadline: Duration::from_millis(u64::from(sensors.step_deadline_ms)),
             episode_id: String::new(),
@@ -219,7 +221,7 @@ impl Agent for RemoteAgent {
             message: Some(Message::Observation(pb::Observation {
                 episode_id: self.episode_id.clone(),
                 step: sensors.steps,
-                view: Some(view_of(frame, self.semantic)),
+                view: Some(view_of(frame, self.semantic, self.run_length)),
                 last_action: sensors.last.map_or(0, |o| action_to_wire(o.action)),
                 last_feedback: sensors.last.map_or(0, |o| feedback_to_wire(o.feedback)),
             })),
@@ -251,7 +253,7 @@ impl Agent for RemoteAgent {
                         .into_frames()
                         .map_err(BenchError::from)?
                         .into_iter()
-                        .map(|f| view_of(f, self.semantic))
+                        .map(|f| view_of(f, self.semantic, self.run_length))
                         .collect();
                     self.link.expect_answer(&self.episode_id, sensors.steps);
                     self.deliver(pb::ArenaMessage {

@@ -53,6 +53,8 @@ pub struct EvaluationRequest {
     pub agent_name: String,
     /// Episodes at once (0: 1).
     pub concurrency: u32,
+    /// The agent decodes run-length coded views.
+    pub run_length: bool,
 }
 
 /// A running evaluation.
@@ -167,7 +169,10 @@ impl ArenaService {
         let grace = Duration::from_millis(u64::from(phase.switches.resume_grace_ms));
         let running = Arc::new(Running {
             link: Arc::new(Link::new(&row.evaluation_id, grace)),
-            sensors: sensor_spec(&self.inner.evaluator.settings().agent, &phase.switches),
+            sensors: pb::SensorSpec {
+                run_length: request.run_length,
+                ..sensor_spec(&self.inner.evaluator.settings().agent, &phase.switches)
+            },
             row,
         });
         let id = running.row.evaluation_id.clone();

@@ -10,6 +10,10 @@ use tpmddn_proto::convert::{
     f32_from_le_bytes, f32_into_le_bytes, isometry_from_matrix, matrix_from_isometry,
     u32_from_le_bytes, u32_into_le_bytes,
 };
+use tpmddn_proto::run_length::{
+    decode_depth_runs, decode_instance_runs, decode_rgb_runs, encode_depth_runs,
+    encode_instance_runs, encode_rgb_runs,
+};
 use tpmddn_proto::v1 as pb;
 
 /// The wire pose of `pose` (already relative to the start).
@@ -43,25 +47,41 @@ pub fn pose_from_wire(pose: Option<&pb::ArenaPose>, field: &str) -> Result<Agent
 }
 
 /// The view of `frame` (already in the start frame: [`Frame::relative_to`]); the segmentation
-/// is left out unless `semantic`. The image buffers move into the view (no copy on a
-/// little-endian machine).
-pub fn view_of(frame: Frame, semantic: bool) -> pb::View {
-    pb::View {
-        depth_m: f32_into_le_bytes(frame.depth_m),
-        instance: if semantic {
-            u32_into_le_bytes(frame.instance)
-        } else {
-            Default::default()
-        },
+/// is left out unless `semantic`. With `run_length`, each buffer goes as runs when they are
+/// smaller than it (`View.rgb_runs`, `depth_runs`, `instance_runs`); otherwise the buffers
+/// move into the view (no copy on a little-endian machine).
+pub fn view_of(frame: Frame, semantic: bool, run_length: bool) -> pb::View {
+    let mut view = pb::View {
         instance_types: if semantic {
             frame.instance_types
         } else {
             BTreeMap::new()
         },
-        rgb: frame.rgb.into(),
         start_from_camera: matrix_from_isometry(&frame.world_from_camera),
         pose: Some(pose_to_wire(frame.agent_pose)),
+        ..Default::default()
+    };
+    match run_length.then(|| encode_rgb_runs(&frame.rgb)).flatten() {
+        Some(runs) => view.rgb_runs = runs.into(),
+        None => view.rgb = frame.rgb.into(),
     }
+    match run_length
+        .then(|| encode_depth_runs(&frame.depth_m))
+        .flatten()
+    {
+        Some(runs) => view.depth_runs = runs.into(),
+        None => view.depth_m = f32_into_le_bytes(frame.depth_m),
+    }
+    if semantic {
+        match run_length
+            .then(|| encode_instance_runs(&frame.instance))
+            .flatten()
+        {
+            Some(runs) => view.instance_runs = runs.into(),
+            None => view.instance = u32_into_le_bytes(frame.instance),
+        }
+    }
+    view
 }
 
 /// The frame of a view received under `sensors` (its images' shape and intrinsics): the frame
@@ -83,9 +103,25 @@ pub fn frame_of(
             )))
         }
     };
-    check("rgb", view.rgb.len(), pixels * 3)?;
-    check("depth_m", view.depth_m.len(), pixels * 4)?;
-    let instance = if view.instance.is_empty() {
+    let rgb = if view.rgb_runs.is_empty() {
+        check("rgb", view.rgb.len(), pixels * 3)?;
+        view.rgb.to_vec()
+    } else {
+        decode_rgb_runs(&view.rgb_runs, pixels, &format!("{field}.rgb_runs"))?
+    };
+    let depth_m = if view.depth_runs.is_empty() {
+        check("depth_m", view.depth_m.len(), pixels * 4)?;
+        f32_from_le_bytes(&view.depth_m)
+    } else {
+        decode_depth_runs(&view.depth_runs, pixels, &format!("{field}.depth_runs"))?
+    };
+    let instance = if !view.instance_runs.is_empty() {
+        decode_instance_runs(
+            &view.instance_runs,
+            pixels,
+            &format!("{field}.instance_runs"),
+        )?
+    } else if view.instance.is_empty() {
         vec![0; pixels]
     } else {
         check("instance", view.instance.len(), pixels * 4)?;
@@ -98,8 +134,8 @@ pub fn frame_of(
     let frame = Frame {
         width,
         height,
-        rgb: view.rgb.to_vec(),
-        depth_m: f32_from_le_bytes(&view.depth_m),
+        rgb,
+        depth_m,
         instance,
         instance_types: view.instance_types.clone(),
         intrinsics,
@@ -137,6 +173,8 @@ pub fn sensor_spec(agent: &AgentConfig, switches: &SensorSwitches) -> pb::Sensor
         success_distance_m: switches.success_distance_m,
         max_message_bytes: switches.max_message_bytes,
         hfov_deg: agent.hfov_deg,
+        // Asked for per evaluation (StartEvaluationRequest.run_length).
+        run_length: false,
     }
 }
 
@@ -174,4 +212,78 @@ pub struct SensorSwitches {
     pub success_distance_m: f64,
     /// Largest agent message accepted, bytes.
     pub max_message_bytes: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use prost::Message;
+
+    use super::*;
+
+    /// A 20 × 10 view: two flat halves, as a flat-shaded render and its mask are.
+    fn frame() -> Frame {
+        let (w, h) = (20u32, 10u32);
+        let n = (w * h) as usize;
+        let half = |i: usize| (i % w as usize) < 10;
+        let identity = [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        Frame {
+            width: w,
+            height: h,
+            rgb: (0..n)
+                .flat_map(|i| if half(i) { [200, 10, 10] } else { [5, 5, 90] })
+                .collect(),
+            depth_m: (0..n).map(|i| if half(i) { 1.5 } else { 2.25 }).collect(),
+            instance: (0..n).map(|i| if half(i) { 3 } else { 0 }).collect(),
+            instance_types: BTreeMap::from([(3, "Sofa".to_string())]),
+            intrinsics: Intrinsics::from_hfov(w, h, 90.0),
+            world_from_camera: isometry_from_matrix(&identity, "test").unwrap(),
+            agent_pose: AgentPose::new(0.5, -1.0, 90.0),
+        }
+    }
+
+    fn spec(run_length: bool) -> pb::SensorSpec {
+        pb::SensorSpec {
+            width: 20,
+            height: 10,
+            intrinsics: Some(Intrinsics::from_hfov(20, 10, 90.0).into()),
+            semantic: true,
+            run_length,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn run_length_views_are_smaller_and_decode_to_the_same_frame() {
+        let raw = view_of(frame(), true, false);
+        assert!(raw.rgb_runs.is_empty() && raw.depth_runs.is_empty());
+        assert_eq!(raw.rgb.len(), 20 * 10 * 3);
+        let runs = view_of(frame(), true, true);
+        assert!(runs.rgb.is_empty() && runs.depth_m.is_empty() && runs.instance.is_empty());
+        let buffers = |v: &pb::View| {
+            v.rgb.len()
+                + v.depth_m.len()
+                + v.instance.len()
+                + v.rgb_runs.len()
+                + v.depth_runs.len()
+                + v.instance_runs.len()
+        };
+        assert!(buffers(&runs) * 3 < buffers(&raw), "runs are much smaller");
+        assert!(runs.encoded_len() < raw.encoded_len());
+        let (a, b) = (
+            frame_of(&raw, &spec(false), "raw").unwrap(),
+            frame_of(&runs, &spec(true), "runs").unwrap(),
+        );
+        assert_eq!(a, b);
+        assert_eq!(b, frame());
+    }
+
+    #[test]
+    fn runs_that_do_not_cover_the_view_are_refused_naming_the_field() {
+        let mut view = view_of(frame(), true, true);
+        view.rgb_runs.truncate(7);
+        let e = frame_of(&view, &spec(true), "observation.view").unwrap_err();
+        assert!(e.message.contains("observation.view.rgb_runs"), "{e}");
+    }
 }

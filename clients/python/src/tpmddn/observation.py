@@ -250,6 +250,9 @@ def decode_view(view: arena_pb2.View, width: int, height: int) -> View:
     """A wire View as numpy arrays (`width`, `height` from the SensorSpec)."""
     if width <= 0 or height <= 0:
         raise DecodeError(f"sensor shape {width}x{height} is not positive")
+    if view.rgb_runs or view.depth_runs or view.instance_runs:
+        # Sent only to a client that asks (StartEvaluationRequest.run_length); this one does not.
+        raise DecodeError("the view is run-length coded, which this client did not ask for")
     rgb = _buffer(view.rgb, "|u1", (height, width, 3), "rgb")
     depth = _buffer(view.depth_m, "<f4", (height, width), "depth_m")
     segmentation = None

@@ -25,18 +25,20 @@ class CancelEvaluationRequest(_message.Message):
     def __init__(self, evaluation_id: _Optional[str] = ...) -> None: ...
 
 class StartEvaluationRequest(_message.Message):
-    __slots__ = ("phase", "split", "episode_ids", "agent_name", "concurrency")
+    __slots__ = ("phase", "split", "episode_ids", "agent_name", "concurrency", "run_length")
     PHASE_FIELD_NUMBER: _ClassVar[int]
     SPLIT_FIELD_NUMBER: _ClassVar[int]
     EPISODE_IDS_FIELD_NUMBER: _ClassVar[int]
     AGENT_NAME_FIELD_NUMBER: _ClassVar[int]
     CONCURRENCY_FIELD_NUMBER: _ClassVar[int]
+    RUN_LENGTH_FIELD_NUMBER: _ClassVar[int]
     phase: str
     split: str
     episode_ids: _containers.RepeatedScalarFieldContainer[str]
     agent_name: str
     concurrency: int
-    def __init__(self, phase: _Optional[str] = ..., split: _Optional[str] = ..., episode_ids: _Optional[_Iterable[str]] = ..., agent_name: _Optional[str] = ..., concurrency: _Optional[int] = ...) -> None: ...
+    run_length: bool
+    def __init__(self, phase: _Optional[str] = ..., split: _Optional[str] = ..., episode_ids: _Optional[_Iterable[str]] = ..., agent_name: _Optional[str] = ..., concurrency: _Optional[int] = ..., run_length: _Optional[bool] = ...) -> None: ...
 
 class Evaluation(_message.Message):
     __slots__ = ("evaluation_id", "participant", "agent_name", "phase", "split", "state", "episodes_total", "episodes_done", "metrics", "sensors")
@@ -69,7 +71,7 @@ class GetEvaluationRequest(_message.Message):
     def __init__(self, evaluation_id: _Optional[str] = ...) -> None: ...
 
 class SensorSpec(_message.Message):
-    __slots__ = ("width", "height", "intrinsics", "camera_height_m", "radius_m", "move_step_m", "rotate_step_deg", "look_step_deg", "min_horizon_deg", "max_horizon_deg", "panorama_views", "semantic", "step_deadline_ms", "resume_grace_ms", "success_distance_m", "max_message_bytes", "hfov_deg")
+    __slots__ = ("width", "height", "intrinsics", "camera_height_m", "radius_m", "move_step_m", "rotate_step_deg", "look_step_deg", "min_horizon_deg", "max_horizon_deg", "panorama_views", "semantic", "step_deadline_ms", "resume_grace_ms", "success_distance_m", "max_message_bytes", "hfov_deg", "run_length")
     WIDTH_FIELD_NUMBER: _ClassVar[int]
     HEIGHT_FIELD_NUMBER: _ClassVar[int]
     INTRINSICS_FIELD_NUMBER: _ClassVar[int]
@@ -87,6 +89,7 @@ class SensorSpec(_message.Message):
     SUCCESS_DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
     MAX_MESSAGE_BYTES_FIELD_NUMBER: _ClassVar[int]
     HFOV_DEG_FIELD_NUMBER: _ClassVar[int]
+    RUN_LENGTH_FIELD_NUMBER: _ClassVar[int]
     width: int
     height: int
     intrinsics: _common_pb2.Intrinsics
@@ -104,7 +107,8 @@ class SensorSpec(_message.Message):
     success_distance_m: float
     max_message_bytes: int
     hfov_deg: float
-    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., intrinsics: _Optional[_Union[_common_pb2.Intrinsics, _Mapping]] = ..., camera_height_m: _Optional[float] = ..., radius_m: _Optional[float] = ..., move_step_m: _Optional[float] = ..., rotate_step_deg: _Optional[float] = ..., look_step_deg: _Optional[float] = ..., min_horizon_deg: _Optional[float] = ..., max_horizon_deg: _Optional[float] = ..., panorama_views: _Optional[int] = ..., semantic: _Optional[bool] = ..., step_deadline_ms: _Optional[int] = ..., resume_grace_ms: _Optional[int] = ..., success_distance_m: _Optional[float] = ..., max_message_bytes: _Optional[int] = ..., hfov_deg: _Optional[float] = ...) -> None: ...
+    run_length: bool
+    def __init__(self, width: _Optional[int] = ..., height: _Optional[int] = ..., intrinsics: _Optional[_Union[_common_pb2.Intrinsics, _Mapping]] = ..., camera_height_m: _Optional[float] = ..., radius_m: _Optional[float] = ..., move_step_m: _Optional[float] = ..., rotate_step_deg: _Optional[float] = ..., look_step_deg: _Optional[float] = ..., min_horizon_deg: _Optional[float] = ..., max_horizon_deg: _Optional[float] = ..., panorama_views: _Optional[int] = ..., semantic: _Optional[bool] = ..., step_deadline_ms: _Optional[int] = ..., resume_grace_ms: _Optional[int] = ..., success_distance_m: _Optional[float] = ..., max_message_bytes: _Optional[int] = ..., hfov_deg: _Optional[float] = ..., run_length: _Optional[bool] = ...) -> None: ...
 
 class ArenaPose(_message.Message):
     __slots__ = ("x", "z", "yaw_deg", "horizon_deg")
@@ -119,7 +123,7 @@ class ArenaPose(_message.Message):
     def __init__(self, x: _Optional[float] = ..., z: _Optional[float] = ..., yaw_deg: _Optional[float] = ..., horizon_deg: _Optional[float] = ...) -> None: ...
 
 class View(_message.Message):
-    __slots__ = ("rgb", "depth_m", "instance", "instance_types", "start_from_camera", "pose")
+    __slots__ = ("rgb", "depth_m", "instance", "instance_types", "start_from_camera", "pose", "rgb_runs", "depth_runs", "instance_runs")
     class InstanceTypesEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -133,13 +137,19 @@ class View(_message.Message):
     INSTANCE_TYPES_FIELD_NUMBER: _ClassVar[int]
     START_FROM_CAMERA_FIELD_NUMBER: _ClassVar[int]
     POSE_FIELD_NUMBER: _ClassVar[int]
+    RGB_RUNS_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_RUNS_FIELD_NUMBER: _ClassVar[int]
+    INSTANCE_RUNS_FIELD_NUMBER: _ClassVar[int]
     rgb: bytes
     depth_m: bytes
     instance: bytes
     instance_types: _containers.ScalarMap[int, str]
     start_from_camera: _containers.RepeatedScalarFieldContainer[float]
     pose: ArenaPose
-    def __init__(self, rgb: _Optional[bytes] = ..., depth_m: _Optional[bytes] = ..., instance: _Optional[bytes] = ..., instance_types: _Optional[_Mapping[int, str]] = ..., start_from_camera: _Optional[_Iterable[float]] = ..., pose: _Optional[_Union[ArenaPose, _Mapping]] = ...) -> None: ...
+    rgb_runs: bytes
+    depth_runs: bytes
+    instance_runs: bytes
+    def __init__(self, rgb: _Optional[bytes] = ..., depth_m: _Optional[bytes] = ..., instance: _Optional[bytes] = ..., instance_types: _Optional[_Mapping[int, str]] = ..., start_from_camera: _Optional[_Iterable[float]] = ..., pose: _Optional[_Union[ArenaPose, _Mapping]] = ..., rgb_runs: _Optional[bytes] = ..., depth_runs: _Optional[bytes] = ..., instance_runs: _Optional[bytes] = ...) -> None: ...
 
 class EpisodeBegin(_message.Message):
     __slots__ = ("episode_id", "index", "instruction", "max_steps")
