@@ -5,6 +5,7 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::Instant;
 
+use tpmddn_core::Action;
 use tpmddn_core::ports::Simulator;
 use tpmddn_core::scene::{AgentConfig, SceneInfo, SessionSpec};
 
@@ -15,7 +16,7 @@ use crate::goals::{Footprint, GoalObject, GridGoalDistance, SubtaskGoal};
 use crate::measures::{
     DEFAULT_SUCCESS_DISTANCE_M, EpisodeContext, EpisodeOver, Measurements, StepEvent,
 };
-use crate::record::{EpisodeRecord, Metrics, StopReason};
+use crate::record::{DeclaredSubtask, EpisodeRecord, Metrics, StopReason};
 
 /// Evaluation settings; the defaults are the paper's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -227,6 +228,12 @@ impl Evaluator {
                 pose = out.pose;
                 sensors.record_step(out);
                 record.actions.push(decision.action);
+                if let (Action::Done, Some(subtask)) = (decision.action, decision.subtask) {
+                    record.declared_subtasks.push(DeclaredSubtask {
+                        step: sensors.steps,
+                        subtask,
+                    });
+                }
                 let event = StepEvent {
                     step: sensors.steps,
                     action: decision.action,

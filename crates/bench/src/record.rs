@@ -53,6 +53,15 @@ pub struct SubtaskResult {
     pub spl: f64,
 }
 
+/// A Done that declared the subtask it satisfies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DeclaredSubtask {
+    /// The Done's step, from 1 (its position in [`EpisodeRecord::actions`] plus one).
+    pub step: u32,
+    /// The subtask index it declared.
+    pub subtask: usize,
+}
+
 /// One episode's record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
@@ -90,6 +99,10 @@ pub struct EpisodeRecord {
     pub start_pose: AgentPose,
     /// The actions taken, in order (a replayable trajectory).
     pub actions: Vec<Action>,
+    /// The subtask each Done that declared one declared (so that a replay credits as the agent
+    /// did), in step order; empty when no Done declared one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub declared_subtasks: Vec<DeclaredSubtask>,
     /// The error that ended it, for [`StopReason::Error`].
     pub error: Option<String>,
     /// That error's kind (`Unavailable` for a service that died...); absent in records
@@ -129,6 +142,7 @@ impl EpisodeRecord {
             wall_time_s: 0.0,
             start_pose: episode.map_or(AgentPose::new(0.0, 0.0, 0.0), |e| e.start_pose),
             actions: Vec::new(),
+            declared_subtasks: Vec::new(),
             error: None,
             error_kind: None,
         }

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use tpmddn_api::ErrorView;
+use tpmddn_bench::record::DeclaredSubtask;
 use tpmddn_core::Action;
 use tpmddn_core::leaderboard::{
     DeclaredColumns, EpisodeActions, ReplayStep, SubmissionRequest, SubmissionState,
@@ -145,12 +146,33 @@ fn episode_actions(text: &str, source: &str, repeat: u32) -> anyhow::Result<Vec<
         };
         let actions: Vec<Action> = serde_json::from_value(actions.clone())
             .with_context(|| format!("{source}:{n}: episode {episode_id}: actions"))?;
+        // The subtasks Dones declared (absent in records where none did).
+        let declared: Vec<DeclaredSubtask> = match record.get("declared_subtasks") {
+            Some(v) => serde_json::from_value(v.clone()).with_context(|| {
+                format!("{source}:{n}: episode {episode_id}: declared_subtasks")
+            })?,
+            None => Vec::new(),
+        };
+        let declared: BTreeMap<u32, usize> = declared.iter().map(|d| (d.step, d.subtask)).collect();
         if let Some(first) = lines_of.insert(episode_id.to_string(), n) {
             bail!("{source}:{n}: episode {episode_id} repeat {repeat} is also on line {first}");
         }
+        let mut steps = Vec::with_capacity(actions.len());
+        for (i, action) in actions.into_iter().enumerate() {
+            let subtask_index = match declared.get(&(i as u32 + 1)) {
+                Some(&k) => Some(u32::try_from(k).with_context(|| {
+                    format!("{source}:{n}: episode {episode_id}: subtask index {k}")
+                })?),
+                None => None,
+            };
+            steps.push(ReplayStep {
+                action,
+                subtask_index,
+            });
+        }
         out.push(EpisodeActions {
             episode_id: episode_id.to_string(),
-            steps: actions.into_iter().map(ReplayStep::act).collect(),
+            steps,
         });
     }
     if out.is_empty() {

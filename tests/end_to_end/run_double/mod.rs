@@ -105,6 +105,7 @@ impl TestDoubleExecutor {
             wall_time_s: 0.01,
             start_pose: AgentPose::new(1.0, 2.0, 90.0),
             actions: vec![Action::MoveAhead, Action::MoveAhead, Action::Done],
+            declared_subtasks: Vec::new(),
             error: None,
             error_kind: None,
         }

@@ -326,6 +326,7 @@ fn record(success: bool, steps: u32, found: &[bool], ispl: f64, error: bool) -> 
         wall_time_s: 1.0,
         start_pose: AgentPose::new(0.0, 0.0, 0.0),
         actions: Vec::new(),
+        declared_subtasks: Vec::new(),
         error: error.then(|| "boom".to_string()),
         error_kind: error.then_some(tpmddn_core::ErrorKind::Internal),
     }

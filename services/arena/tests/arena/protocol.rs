@@ -1,13 +1,17 @@
-//! The protocol: an agent played through the Arena scores as the evaluator scores it; the step
-//! deadline; resuming a dropped stream; the grace period; bad input.
+//! The protocol: an agent played through the Arena scores as the evaluator scores it, and what
+//! the Arena stores replays to the same records; the step deadline; resuming a dropped stream;
+//! the grace period; bad input.
 
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use tonic::Code;
 use tpmddn_arena::client::{authorized, play};
-use tpmddn_bench::agents::RandomAgent;
+use tpmddn_bench::agents::{Agent, AgentTask, Decision, RandomAgent, ReplayAgent, Sensors};
+use tpmddn_bench::error::BenchError;
 use tpmddn_bench::eval::{EvalSettings, Evaluator};
 use tpmddn_bench::record::{EpisodeRecord, StopReason};
+use tpmddn_core::Action;
 use tpmddn_proto::convert::action_to_wire;
 use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::agent_message::Message as Out;
@@ -16,6 +20,148 @@ use tpmddn_proto::v1::arena_message::Message as In;
 use crate::support::{TOKEN, attach, serve, start};
 
 const LONG: Duration = Duration::from_secs(60);
+
+/// Walks a little and ends with Dones declaring subtasks 1 then 0: a declaration decides which
+/// subtask a Done may credit, so a replay must know them.
+struct Declaring {
+    script: Vec<Decision>,
+    cursor: usize,
+}
+
+impl Declaring {
+    fn new() -> Self {
+        let done = |k| Decision {
+            action: Action::Done,
+            subtask: Some(k),
+        };
+        let step = |a| Decision {
+            action: a,
+            subtask: None,
+        };
+        Declaring {
+            script: vec![
+                step(Action::MoveAhead),
+                done(1),
+                step(Action::RotateLeft),
+                step(Action::MoveAhead),
+                done(0),
+                step(Action::RotateRight),
+            ],
+            cursor: 0,
+        }
+    }
+}
+
+#[async_trait::async_trait]
+impl Agent for Declaring {
+    fn name(&self) -> &str {
+        "declaring"
+    }
+    async fn reset(&mut self, _: &AgentTask<'_>) -> Result<(), BenchError> {
+        self.cursor = 0;
+        Ok(())
+    }
+    async fn act(&mut self, _: &mut Sensors<'_>) -> Result<Option<Decision>, BenchError> {
+        let d = self.script.get(self.cursor).copied();
+        self.cursor += 1;
+        Ok(d)
+    }
+}
+
+/// What the Arena stores of an evaluation (each episode's actions and the subtasks its Dones
+/// declared) replays, as the leaderboard replays a submission (a [`ReplayAgent`] through the
+/// evaluator), to the records the Arena scored.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_stored_actions_replay_to_the_records_the_arena_scored() {
+    let mut served = serve(2, LONG, LONG).await;
+    let ids: Vec<&str> = served
+        .split
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect();
+    let evaluation = start(&mut served.client, &ids, 1).await;
+    let (played, _) = play(
+        &mut served.client,
+        TOKEN,
+        &evaluation,
+        vec![Box::new(Declaring::new())],
+        &mut |_| {},
+    )
+    .await
+    .unwrap();
+    assert_eq!(played.records.len(), 2);
+    let stored: Vec<EpisodeRecord> = served.stores.episodes.lock().unwrap()
+        [&evaluation.evaluation_id]
+        .iter()
+        .map(|e| serde_json::from_str(&e.record_json).unwrap())
+        .collect();
+    let decisions: BTreeMap<String, Vec<Decision>> = stored
+        .iter()
+        .map(|r| {
+            let declared: BTreeMap<u32, usize> = r
+                .declared_subtasks
+                .iter()
+                .map(|d| (d.step, d.subtask))
+                .collect();
+            let steps = r
+                .actions
+                .iter()
+                .enumerate()
+                .map(|(i, &action)| Decision {
+                    action,
+                    subtask: declared.get(&(i as u32 + 1)).copied(),
+                })
+                .collect();
+            (r.episode_id.clone(), steps)
+        })
+        .collect();
+    assert!(
+        stored.iter().all(|r| r.declared_subtasks.len() == 2),
+        "both declarations are stored: {:?}",
+        stored
+            .iter()
+            .map(|r| &r.declared_subtasks)
+            .collect::<Vec<_>>()
+    );
+    let evaluator = Evaluator::new(
+        served.engine.clone(),
+        served.engine.clone(),
+        EvalSettings::default(),
+    )
+    .unwrap();
+    let replayed = evaluator
+        .run(
+            &mut ReplayAgent::new(decisions),
+            &served.split.episodes,
+            0,
+            &mut |_| {},
+        )
+        .await;
+    for (arena, replay) in stored.iter().zip(&replayed.records) {
+        assert_eq!(arena.actions, replay.actions, "{}", arena.episode_id);
+        assert_eq!(arena.declared_subtasks, replay.declared_subtasks);
+        assert_eq!(
+            (
+                arena.steps,
+                arena.success,
+                arena.isr,
+                arena.ispl,
+                arena.stop_reason
+            ),
+            (
+                replay.steps,
+                replay.success,
+                replay.isr,
+                replay.ispl,
+                replay.stop_reason
+            ),
+            "{}",
+            arena.episode_id
+        );
+        assert_eq!(arena.subtasks, replay.subtasks);
+    }
+}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_agent_played_through_the_arena_scores_exactly_as_the_evaluator_scores_it() {
