@@ -17,7 +17,7 @@ use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::agent_message::Message as Out;
 use tpmddn_proto::v1::arena_message::Message as In;
 
-use crate::support::{TOKEN, attach, serve, start};
+use crate::support::{TOKEN, attach, episode_ids, serve, start};
 
 const LONG: Duration = Duration::from_secs(60);
 
@@ -74,12 +74,7 @@ impl Agent for Declaring {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_stored_actions_replay_to_the_records_the_arena_scored() {
     let mut served = serve(2, LONG, LONG).await;
-    let ids: Vec<&str> = served
-        .split
-        .episodes
-        .iter()
-        .map(|e| e.episode_id.as_str())
-        .collect();
+    let ids = episode_ids(&served.split);
     let evaluation = start(&mut served.client, &ids, 1).await;
     let (played, _) = play(
         &mut served.client,
@@ -166,12 +161,7 @@ async fn the_stored_actions_replay_to_the_records_the_arena_scored() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_agent_played_through_the_arena_scores_exactly_as_the_evaluator_scores_it() {
     let mut served = serve(2, LONG, LONG).await;
-    let ids: Vec<&str> = served
-        .split
-        .episodes
-        .iter()
-        .map(|e| e.episode_id.as_str())
-        .collect();
+    let ids = episode_ids(&served.split);
     let evaluation = start(&mut served.client, &ids, 1).await;
     assert_eq!(evaluation.state, pb::EvaluationState::Running as i32);
     let sensors = evaluation.sensors.unwrap();
@@ -289,12 +279,7 @@ async fn begin_and_observation(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_agent_past_the_step_deadline_loses_that_episode_and_the_evaluation_goes_on() {
     let mut served = serve(2, Duration::from_millis(400), LONG).await;
-    let ids: Vec<&str> = served
-        .split
-        .episodes
-        .iter()
-        .map(|e| e.episode_id.as_str())
-        .collect();
+    let ids = episode_ids(&served.split);
     let evaluation = start(&mut served.client, &ids, 1).await;
     let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
         .await
@@ -378,12 +363,7 @@ async fn a_dropped_stream_resumes_at_the_episode_and_step_where_it_stopped() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn past_the_grace_period_the_remaining_episodes_score_as_failures() {
     let mut served = serve(2, LONG, Duration::from_millis(300)).await;
-    let ids: Vec<&str> = served
-        .split
-        .episodes
-        .iter()
-        .map(|e| e.episode_id.as_str())
-        .collect();
+    let ids = episode_ids(&served.split);
     let evaluation = start(&mut served.client, &ids, 1).await;
     let mut stream = attach(&mut served.client, &evaluation.evaluation_id, TOKEN)
         .await

@@ -23,6 +23,15 @@ use tpmddn_proto::v1 as pb;
 use tpmddn_proto::v1::arena_client::ArenaClient;
 use tpmddn_simulator::{Catalogue, SimulatorEngine};
 
+/// The ids of `split`'s episodes, in order.
+pub fn episode_ids(split: &Split) -> Vec<&str> {
+    split
+        .episodes
+        .iter()
+        .map(|e| e.episode_id.as_str())
+        .collect()
+}
+
 /// The token of the participant `tester`.
 pub const TOKEN: &str = "tp-test-token";
 
