@@ -123,15 +123,7 @@ impl<'a> Sensors<'a> {
     pub async fn panorama(&mut self) -> Result<Panorama, BenchError> {
         let panorama = self.sim.panorama_to_relay(self.session_id).await?;
         self.panoramas += 1;
-        if self.origin_xz == [0.0, 0.0] {
-            return Ok(panorama);
-        }
-        let frames = panorama
-            .frames()?
-            .iter()
-            .map(|f| f.clone().relative_to(self.origin_xz))
-            .collect();
-        Ok(Panorama::from_frames(frames))
+        Ok(panorama.relative_to(self.origin_xz))
     }
 }
 

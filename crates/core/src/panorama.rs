@@ -24,6 +24,10 @@ type Decode = dyn Fn() -> Result<Vec<Frame>, CoreError> + Send + Sync;
 pub struct Panorama {
     /// The transport's form and its decoder; `None`: the frames were given decoded.
     wire: Option<(Arc<dyn Any + Send + Sync>, Arc<Decode>)>,
+    /// The floor point (x, z) the transport's form is seen from ([`Panorama::relative_to`]):
+    /// its decoded frames are moved by −`wire_origin_xz` ([`Frame::relative_to`]), and a
+    /// transport passing the form on moves its poses so too.
+    wire_origin_xz: [f64; 2],
     /// The decoded frames, or why they could not be decoded (set once).
     frames: Arc<OnceLock<Result<Vec<Frame>, CoreError>>>,
 }
@@ -33,6 +37,7 @@ impl Panorama {
     pub fn from_frames(frames: Vec<Frame>) -> Self {
         Panorama {
             wire: None,
+            wire_origin_xz: [0.0, 0.0],
             frames: Arc::new(OnceLock::from(Ok(frames))),
         }
     }
@@ -48,6 +53,7 @@ impl Panorama {
         let decode: Arc<Decode> = Arc::new(move || decode(&held));
         Panorama {
             wire: Some((wire, decode)),
+            wire_origin_xz: [0.0, 0.0],
             frames: Arc::new(OnceLock::new()),
         }
     }
@@ -56,7 +62,12 @@ impl Panorama {
     /// does not decode.
     pub fn frames(&self) -> Result<&[Frame], CoreError> {
         let decoded = self.frames.get_or_init(|| match &self.wire {
-            Some((_, decode)) => decode(),
+            Some((_, decode)) => decode().map(|frames| {
+                frames
+                    .into_iter()
+                    .map(|f| f.relative_to(self.wire_origin_xz))
+                    .collect()
+            }),
             // Only the default panorama has neither frames nor a wire form.
             None => Ok(Vec::new()),
         });
@@ -77,6 +88,39 @@ impl Panorama {
                 None => Ok(Vec::new()),
             },
         }
+    }
+
+    /// This panorama seen from a frame whose origin is the floor point `origin_xz` of its own
+    /// ([`Frame::relative_to`] of every frame). A panorama in a transport's form keeps that
+    /// form, undecoded, with [`Panorama::wire_origin_xz`] set; moving it a second time decodes
+    /// it.
+    pub fn relative_to(self, origin_xz: [f64; 2]) -> Panorama {
+        match self.wire {
+            Some(wire) if self.wire_origin_xz == [0.0, 0.0] && !self.is_decoded() => Panorama {
+                wire: Some(wire),
+                wire_origin_xz: origin_xz,
+                frames: Arc::new(OnceLock::new()),
+            },
+            wire => match (Panorama { wire, ..self }).into_frames() {
+                Ok(frames) => Panorama::from_frames(
+                    frames
+                        .into_iter()
+                        .map(|f| f.relative_to(origin_xz))
+                        .collect(),
+                ),
+                Err(e) => Panorama {
+                    wire: None,
+                    wire_origin_xz: [0.0, 0.0],
+                    frames: Arc::new(OnceLock::from(Err(e))),
+                },
+            },
+        }
+    }
+
+    /// The floor point the transport's form ([`Panorama::wire`]) is seen from: a transport
+    /// passing the form on moves its poses by −this, as [`Frame::relative_to`] does.
+    pub fn wire_origin_xz(&self) -> [f64; 2] {
+        self.wire_origin_xz
     }
 
     /// The transport's form, when the panorama arrived as a `W` (for a transport of the same

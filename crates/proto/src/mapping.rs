@@ -409,12 +409,34 @@ pub struct MappingClient {
     calls: CallPolicy,
 }
 
-/// The wire frames of `panorama`: as they arrived when it came over gRPC, coded otherwise.
+/// The wire frames of `panorama`: as they arrived when it came over gRPC (their pixel buffers
+/// shared, their poses moved to the panorama's frame), coded otherwise.
 fn wire_frames(panorama: &Panorama) -> Result<Vec<pb::Frame>, CoreError> {
     Ok(match panorama.wire::<Vec<pb::Frame>>() {
-        Some(wire) => wire.clone(),
+        Some(wire) => {
+            let origin = panorama.wire_origin_xz();
+            wire.iter()
+                .map(|f| wire_frame_relative_to(f.clone(), origin))
+                .collect()
+        }
         None => panorama.frames()?.iter().map(pb::Frame::from).collect(),
     })
+}
+
+/// Wire frame `f` seen from the floor point `origin_xz`, as [`tpmddn_core::Frame::relative_to`]
+/// moves a frame: the camera's and the agent's x and z by −`origin_xz` (the same subtraction
+/// on the same values, so decoding either gives the same frame).
+fn wire_frame_relative_to(mut f: pb::Frame, origin_xz: [f64; 2]) -> pb::Frame {
+    // Row-major 4x4: the translation's x and z are entries (0, 3) and (2, 3).
+    if let [_, _, _, x, _, _, _, _, _, _, _, z, ..] = f.world_from_camera.as_mut_slice() {
+        *x -= origin_xz[0];
+        *z -= origin_xz[1];
+    }
+    if let Some(p) = f.agent_pose.as_mut() {
+        p.x -= origin_xz[0];
+        p.z -= origin_xz[1];
+    }
+    f
 }
 
 impl MappingClient {
@@ -616,6 +638,30 @@ mod tests {
         );
         assert_eq!(wire_frames(&relayed).unwrap(), vec![raw]);
         assert!(!relayed.is_decoded());
+
+        // Seen from its start, a relayed panorama stays undecoded; the relay moves the wire
+        // poses exactly as decoding and moving the frames does.
+        let mut placed = frame.clone();
+        placed.world_from_camera.translation.vector = nalgebra::Vector3::new(4.35, 1.5, 2.95);
+        placed.agent_pose = AgentPose::new(4.35, 2.95, 30.0);
+        let wire = pb::Frame::from(&placed);
+        let origin = [4.35, 2.95];
+        let moved = Panorama::from_wire(vec![wire.clone()], |w: &Vec<pb::Frame>| {
+            crate::convert::frames_from_wire(w.clone(), "frames")
+        })
+        .relative_to(origin);
+        let relayed = wire_frames(&moved).unwrap();
+        assert!(!moved.is_decoded(), "the relay did not decode the panorama");
+        assert_eq!(
+            relayed[0].rgb_runs, wire.rgb_runs,
+            "pixels go on as they came"
+        );
+        let expected = placed.relative_to(origin);
+        assert_eq!(
+            crate::convert::frame_from_wire(relayed[0].clone(), "f").unwrap(),
+            expected
+        );
+        assert_eq!(moved.frames().unwrap(), [expected]);
 
         let coded = wire_frames(&Panorama::from_frames(vec![frame.clone()])).unwrap();
         assert!(coded[0].rgb.is_empty() && !coded[0].rgb_runs.is_empty());
