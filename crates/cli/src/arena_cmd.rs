@@ -170,10 +170,6 @@ fn run_method(args: RunArgs) -> anyhow::Result<()> {
     })
 }
 
-fn pct(v: f64) -> f64 {
-    (v * 10_000.0).round() / 100.0
-}
-
 /// The result as `tpmddn bench --json` and the Python client give it: SR, ISR, ISPL in
 /// percent, STL in steps (null when no episode succeeded), and every episode's outcome.
 fn summary(evaluation: &pb::Evaluation, records: &[pb::EpisodeRecord]) -> Value {
@@ -186,8 +182,8 @@ fn summary(evaluation: &pb::Evaluation, records: &[pb::EpisodeRecord]) -> Value 
                 "success": r.success,
                 "steps": r.steps,
                 "stop_reason": r.stop_reason().as_str_name(),
-                "isr": pct(r.isr),
-                "ispl": pct(r.ispl),
+                "isr": crate::percent(r.isr),
+                "ispl": crate::percent(r.ispl),
                 "subtasks_found": r.subtasks.iter().filter(|s| s.found).count(),
                 "subtasks": r.subtasks.len(),
                 "error": r.error.as_ref().map(|e| e.message.clone()),
@@ -200,9 +196,9 @@ fn summary(evaluation: &pb::Evaluation, records: &[pb::EpisodeRecord]) -> Value 
         "participant": evaluation.participant,
         "phase": evaluation.phase,
         "split": evaluation.split,
-        "sr": pct(m.sr),
-        "isr": pct(m.isr),
-        "ispl": pct(m.ispl),
+        "sr": crate::percent(m.sr),
+        "isr": crate::percent(m.isr),
+        "ispl": crate::percent(m.ispl),
         "stl": m.stl.map(|v| (v * 100.0).round() / 100.0),
         "subtasks": m.subtasks,
         "subtasks_found": m.subtasks_found,

@@ -122,7 +122,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     file.flush()?;
     drop(file);
     let m = &report.metrics;
-    let pct = |v: f64| (v * 10_000.0).round() / 100.0;
+    let pct = crate::percent;
     let summary = json!({
         "agent": agent_name,
         "split": args.split,

@@ -175,6 +175,12 @@ pub(crate) fn error_chain(e: &anyhow::Error) -> String {
 }
 
 /// Prints `value` as pretty JSON on stdout.
+/// A fraction in [0, 1] as a percentage with two decimals, as the `--json` outputs give SR, ISR
+/// and ISPL.
+pub(crate) fn percent(fraction: f64) -> f64 {
+    (fraction * 10_000.0).round() / 100.0
+}
+
 pub(crate) fn print_json(value: &serde_json::Value) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(value)?);
     Ok(())

@@ -1,8 +1,8 @@
 //! [`ReservingCodec`], the codec of every generated client and server: prost's, except that
 //! the encoder reserves a message's whole encoded length before writing it. tonic's buffer
-//! otherwise grows as the fields are written, copying what it holds at each doubling; for
-//! the frames and panoramas of the simulator, the mapper and the Arena (hundreds of KiB to
-//! tens of MiB a message) that doubles the bytes copied.
+//! otherwise grows as the fields are written, copying what it holds at each doubling, for the
+//! frames and panoramas of the simulator, the mapper and the Arena (hundreds of KiB to tens of
+//! MiB a message); reserving once leaves one copy, the fields' own.
 
 use std::marker::PhantomData;
 
@@ -52,9 +52,5 @@ impl<T: Message> Encoder for ReservingEncoder<T> {
         buf.reserve(item.encoded_len());
         item.encode(buf)
             .map_err(|e| Status::internal(format!("encoding a message: {e}")))
-    }
-
-    fn buffer_settings(&self) -> BufferSettings {
-        BufferSettings::default()
     }
 }
